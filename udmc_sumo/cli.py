@@ -1,0 +1,165 @@
+"""Command line: ``udmc-sumo scenarios`` and ``udmc-sumo run SCENARIO``.
+
+Argument parsing and reporting only; the work is in ``experiments``. Bad input gives one line on
+stderr and a non-zero exit: 2 for a bad scenario or argument, 1 for a failed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from udmc_sumo import __version__
+
+log = logging.getLogger("udmc_sumo")
+
+EXIT_RUN_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+class UsageError(Exception):
+    """A bad command-line argument."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    from udmc_sumo.drivers import DRIVERS
+
+    p = argparse.ArgumentParser(prog="udmc-sumo", description="UDMC on the SUMO traffic "
+                                "simulator: run scenarios with a driver in closed loop.")
+    p.add_argument("--version", action="version", version=f"udmc-sumo {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sub.add_parser("scenarios", help="list the built-in scenarios, one per line")
+    sub.add_parser("drivers", help="list the available drivers, one per line")
+
+    run = sub.add_parser("run", help="run one episode of a scenario",
+                         description="Run one episode and write steps.parquet, summary.json and "
+                                     "sumo.log into the output folder.")
+    run.add_argument("scenario", metavar="SCENARIO",
+                     help="a built-in scenario name (see 'udmc-sumo scenarios') or a .toml path")
+    run.add_argument("--driver", default="sumo", choices=sorted(DRIVERS),
+                     help="who drives the ego (default: sumo)")
+    run.add_argument("--seed", type=int, default=None,
+                     help="seed of SUMO and the random traffic (default: the scenario's)")
+    run.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="output folder (default: runs/SCENARIO-DRIVER-sSEED)")
+    run.add_argument("--gui", action="store_true", help="watch it in sumo-gui (needs a display)")
+    run.add_argument("--map", type=Path, default=None, metavar="PATH",
+                     help="use this .xodr/.net.xml instead of the scenario's network file")
+    run.add_argument("--max-time", type=float, default=None, metavar="S",
+                     help="stop after S simulated seconds (default: the scenario's limit)")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    for sp in (run,):
+        sp.add_argument("-v", "--verbose", action="store_true", help="debug logging and "
+                        "tracebacks")
+    return p
+
+
+def _cmd_scenarios() -> int:
+    from udmc_sumo.scenario import ScenarioError, builtin_scenarios, load_scenario
+
+    for name, path in builtin_scenarios().items():
+        try:
+            s = load_scenario(path)
+            net = s.network.stem
+            line = f"{name:<20} {net:<12} {s.target_speed * 3.6:>4.0f} km/h  {s.description}"
+        except ScenarioError as exc:
+            line = f"{name:<20} (unavailable: {exc})"
+        print(line)
+    return 0
+
+
+def _cmd_drivers() -> int:
+    from udmc_sumo.drivers import DRIVERS
+
+    for name, (_, text) in DRIVERS.items():
+        print(f"{name:<10} {text}")
+    return 0
+
+
+class _ProgressLine:
+    def __init__(self, label: str, enabled: bool) -> None:
+        self.label, self.enabled = label, enabled
+        self.tty = sys.stderr.isatty()
+        self.last = -1e9
+
+    def __call__(self, t: float, limit: float, d_goal: float) -> None:
+        if not self.enabled:
+            return
+        text = f"{self.label}: t = {t:6.2f} / {limit:.0f} s, {d_goal:7.1f} m to goal"
+        if self.tty:
+            sys.stderr.write("\r" + text)
+            sys.stderr.flush()
+        elif t - self.last >= 5.0:
+            print(text, file=sys.stderr, flush=True)
+            self.last = t
+
+    def done(self) -> None:
+        if self.enabled and self.tty:
+            sys.stderr.write("\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from udmc_sumo.drivers import make_driver
+    from udmc_sumo.experiments.episode import run_episode
+    from udmc_sumo.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, network_override=args.map)
+    if args.max_time is not None and args.max_time <= 0:
+        raise UsageError("--max-time must be positive")
+    seed = scenario.seed if args.seed is None else args.seed
+    out = args.out or Path("runs") / f"{scenario.name}-{args.driver}-s{seed}"
+    try:
+        driver = make_driver(args.driver)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    progress = _ProgressLine(f"{scenario.name}/{args.driver}", not args.quiet)
+    t0 = time.perf_counter()
+    try:
+        result = run_episode(scenario, driver, seed, out_dir=out, gui=args.gui,
+                             max_time=args.max_time, progress=progress)
+    finally:
+        progress.done()
+    s = result.summary
+    outcome = (f"goal reached in {s['travel_time_s']:.2f} s" if s["reached_goal"]
+               else f"ended by {s['end_reason']} at {s['sim_time_s']:.2f} s")
+    print(f"{scenario.name} / {args.driver} / seed {seed}: {outcome}, "
+          f"{s['collisions_sumo']} collision(s); wall {time.perf_counter() - t0:.1f} s; "
+          f"results in {out}")
+    return 0 if s["reached_goal"] else EXIT_RUN_FAILED
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    verbose = getattr(args, "verbose", False)
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    from udmc_sumo.scenario import ScenarioError
+
+    try:
+        if args.command == "scenarios":
+            return _cmd_scenarios()
+        if args.command == "drivers":
+            return _cmd_drivers()
+        return _cmd_run(args)
+    except (ScenarioError, UsageError) as exc:
+        if verbose:
+            raise
+        print(f"udmc-sumo: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("udmc-sumo: interrupted (partial results were written)", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if verbose:
+            raise
+        print(f"udmc-sumo: error: {type(exc).__name__}: {exc} (run with -v for details)",
+              file=sys.stderr)
+        return EXIT_RUN_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""What the simulation tells a Driver each step: the ``Observation`` contract.
+
+Frozen dataclasses of NumPy arrays in SI units, right-handed map frame (the OpenDRIVE frame of the
+network), yaw in radians counter-clockwise from +x, positions at the vehicle's centre. SUMO's own
+conventions (degrees clockwise from north, front-bumper positions) are converted in ``sim/`` and
+nowhere else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+HISTORY_LEN = 15
+"""Past states kept per agent (the paper's IGPR input: 15 states at 20 Hz)."""
+
+AGENT_STATE = ("x", "y", "yaw", "vx", "vy")
+"""Columns of an agent's history row; ``vx``/``vy`` are world-frame velocity components."""
+
+
+class AgentKind(StrEnum):
+    VEHICLE = "vehicle"
+    PERSON = "person"
+
+
+class LightState(StrEnum):
+    RED = "red"
+    YELLOW = "yellow"
+    GREEN = "green"
+    OFF = "off"
+
+    @classmethod
+    def from_sumo(cls, char: str) -> LightState:
+        """Map one character of a SUMO signal state string."""
+        if char in "rRu":
+            return cls.RED
+        if char in "yY":
+            return cls.YELLOW
+        if char in "gGs":
+            return cls.GREEN
+        return cls.OFF
+
+
+@dataclass(frozen=True)
+class Agent:
+    """A surrounding vehicle or person near the ego."""
+
+    id: str
+    kind: AgentKind
+    pose: np.ndarray
+    """``[x, y, yaw]`` of the centre [m, m, rad]."""
+    velocity: np.ndarray
+    """World-frame ``[vx, vy]`` [m/s]."""
+    speed: float
+    """Speed along its heading [m/s]."""
+    accel: float
+    """Longitudinal acceleration as SUMO reports it [m/s^2]."""
+    length: float
+    width: float
+    history: np.ndarray
+    """Last ``HISTORY_LEN`` rows of ``AGENT_STATE``, oldest first, the current state last;
+    front-padded with the oldest known row while the agent is new."""
+    lane_id: str = ""
+
+
+@dataclass(frozen=True)
+class TrafficLight:
+    """A signal on the ego's path ahead."""
+
+    tls_id: str
+    link_index: int
+    state: LightState
+    distance: float
+    """Distance along the route from the ego's front to the stop line [m]."""
+    stop_line: np.ndarray
+    """``[x, y, heading]`` of the stop line's centre on the ego's approach lane."""
+
+
+@dataclass(frozen=True)
+class LaneContext:
+    """Where the ego is on the road network."""
+
+    lane_id: str
+    edge_id: str
+    lane_index: int
+    s: float
+    """Arc length of the ego's centre along its lane [m]."""
+    offset: float
+    """Signed lateral offset of the ego's centre from the lane centreline, left positive [m]."""
+    left_crossable: bool
+    right_crossable: bool
+    left_lane_id: str | None
+    right_lane_id: str | None
+    in_junction: bool
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Everything a Driver may use at one control step."""
+
+    step: int
+    time: float
+    """Simulation time [s] (``step * dt``)."""
+    ego: np.ndarray
+    """Ego state ``[x, y, yaw, vx, vy, omega]`` with body-frame velocities
+    [m, m, rad, m/s, m/s, rad/s]."""
+    agents: tuple[Agent, ...] = ()
+    lights: tuple[TrafficLight, ...] = ()
+    lane: LaneContext | None = None
+    route_progress: float = 0.0
+    """Distance driven along the route from the start [m]."""
+    distance_to_goal: float = float("inf")
+    """Remaining distance along the route to the goal [m]."""
+    extras: dict[str, float] = field(default_factory=dict)
+
+    def vehicles(self) -> tuple[Agent, ...]:
+        return tuple(a for a in self.agents if a.kind is AgentKind.VEHICLE)
+
+    def persons(self) -> tuple[Agent, ...]:
+        return tuple(a for a in self.agents if a.kind is AgentKind.PERSON)

@@ -1,0 +1,135 @@
+"""The ego vehicle in SUMO: inserted with its full route, then driven by SUMO or moved by us.
+
+In ``EgoMode.MOVED`` the Driver's control ``[a, delta]`` is integrated with the dynamic bicycle
+model (``control.vehicle_model``, the same function the MPC uses) and the ego is placed at the new
+pose with ``moveToXY``, so SUMO's traffic sees it where the model says it is and reacts to it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from udmc_sumo.control.vehicle_model import VehicleParams, step_numpy
+from udmc_sumo.driver import EgoMode
+from udmc_sumo.sim.convert import (
+    centre_from_front,
+    front_from_centre,
+    sumo_from_yaw,
+    wrap_angle,
+    yaw_from_sumo,
+)
+
+if TYPE_CHECKING:
+    from udmc_sumo.maps.network import Route
+    from udmc_sumo.sim.session import SumoSession
+
+log = logging.getLogger(__name__)
+
+EGO_ID = "ego"
+EGO_TYPE = "ego_type"
+ROUTE_ID = "ego_route"
+# moveToXY keepRoute=2: place the ego exactly where the model puts it, even between lanes or
+# off the road; SUMO still maps it onto the nearest lane so that others perceive it.
+_FREE_PLACEMENT = 2
+
+
+class EgoLostError(RuntimeError):
+    """The ego left the simulation unexpectedly."""
+
+
+class Ego:
+    def __init__(self, session: SumoSession, params: VehicleParams, mode: EgoMode) -> None:
+        self.session = session
+        self.params = params
+        self.mode = mode
+        self.dt = session.config.step_length
+        self._state = np.zeros(6)
+        self._accel = 0.0
+        self.arrived = False
+
+    # -- set-up -----------------------------------------------------------------------------
+    def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
+        api = self.session.api
+        api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+        api.vehicletype.setLength(EGO_TYPE, self.params.length)
+        api.vehicletype.setWidth(EGO_TYPE, self.params.width)
+        api.vehicletype.setSpeedFactor(EGO_TYPE, 1.0)
+        api.vehicletype.setSpeedDeviation(EGO_TYPE, 0.0)
+        api.vehicletype.setMaxSpeed(EGO_TYPE, target_speed)
+        api.vehicletype.setColor(EGO_TYPE, (220, 30, 30, 255))
+        api.route.add(ROUTE_ID, list(route.edges))
+        lane_index = route.start_lane.index
+        # SUMO positions vehicles by the front bumper: the centre sits half a length behind.
+        depart_pos = min(route.start_s + 0.5 * self.params.length, route.start_lane.length)
+        api.vehicle.add(
+            EGO_ID, ROUTE_ID, typeID=EGO_TYPE, depart="now", departLane=str(lane_index),
+            departPos=f"{depart_pos:.3f}", departSpeed=f"{start_speed:.3f}",
+            arrivalPos=f"{route.goal_s:.3f}",
+        )
+        if self.mode is EgoMode.MOVED:
+            api.vehicle.setSpeedMode(EGO_ID, 0)  # no SUMO safety checks: the Driver decides
+            api.vehicle.setLaneChangeMode(EGO_ID, 0)
+        self._start_speed = start_speed
+
+    def on_inserted(self) -> None:
+        """Read the ego's first pose after the insertion step."""
+        api = self.session.api
+        if EGO_ID not in api.vehicle.getIDList():
+            raise EgoLostError("the ego could not be inserted at its start (blocked or off-lane)")
+        x, y, yaw = self._pose_from_sumo()
+        self._state = np.array([x, y, yaw, self._start_speed, 0.0, 0.0])
+
+    # -- each step --------------------------------------------------------------------------
+    def _pose_from_sumo(self) -> tuple[float, float, float]:
+        api = self.session.api
+        fx, fy = api.vehicle.getPosition(EGO_ID)
+        yaw = yaw_from_sumo(api.vehicle.getAngle(EGO_ID))
+        x, y = centre_from_front(fx, fy, yaw, self.params.length)
+        return x, y, yaw
+
+    def present(self) -> bool:
+        return EGO_ID in self.session.api.vehicle.getIDList()
+
+    def state(self) -> np.ndarray:
+        """``[x, y, yaw, vx, vy, omega]`` now."""
+        return self._state.copy()
+
+    @property
+    def accel(self) -> float:
+        return self._accel
+
+    def sync_from_sumo(self) -> None:
+        """SUMO mode: SUMO moved the ego; read where it went (vy = 0: SUMO has no side slip)."""
+        if self.mode is not EgoMode.SUMO:
+            return
+        api = self.session.api
+        x, y, yaw = self._pose_from_sumo()
+        omega = wrap_angle(yaw - self._state[2]) / self.dt
+        speed = api.vehicle.getSpeed(EGO_ID)
+        self._accel = api.vehicle.getAcceleration(EGO_ID)
+        self._state = np.array([x, y, yaw, speed, 0.0, omega])
+
+    def apply(self, control: np.ndarray | None) -> None:
+        """Moved mode: integrate one step with ``control`` and place the ego there."""
+        if self.mode is not EgoMode.MOVED:
+            return
+        if control is None:
+            raise ValueError("a Driver in moved mode must return a control")
+        nxt = step_numpy(self._state, np.asarray(control, dtype=float), self.params, self.dt)
+        if nxt[3] < 0.0:
+            # The model is for forward driving; a braking command stops the car, never reverses.
+            nxt[3] = 0.0
+            nxt[4] = nxt[5] = 0.0
+        nxt[2] = wrap_angle(nxt[2])
+        self._accel = (nxt[3] - self._state[3]) / self.dt
+        self._state = nxt
+        fx, fy = front_from_centre(nxt[0], nxt[1], nxt[2], self.params.length)
+        api = self.session.api
+        api.vehicle.moveToXY(EGO_ID, "", -1, fx, fy, sumo_from_yaw(nxt[2]),
+                             keepRoute=_FREE_PLACEMENT)
+        speed = math.hypot(nxt[3], nxt[4])
+        api.vehicle.setPreviousSpeed(EGO_ID, speed, self._accel)

@@ -1,0 +1,173 @@
+"""SUMO state -> ``Observation``: agents near the ego with histories, lights ahead, lane context."""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from udmc_sumo.observation import (
+    HISTORY_LEN,
+    Agent,
+    AgentKind,
+    LaneContext,
+    LightState,
+    Observation,
+    TrafficLight,
+)
+from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
+from udmc_sumo.sim.ego import EGO_ID
+
+if TYPE_CHECKING:
+    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.sim.ego import Ego
+    from udmc_sumo.sim.session import SumoSession
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    radius: float = 50.0
+    """Agents within this distance of the ego's centre are observed [m] (the paper's r_p)."""
+    history_margin: float = 30.0
+    """Histories are kept this much farther out, so an agent entering the radius has a full one."""
+    lights_ahead: float = 150.0
+    """Signals farther ahead along the route than this are not reported [m]."""
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0 or self.history_margin < 0:
+            raise ValueError("radius must be positive and history_margin non-negative")
+
+
+class Observer:
+    def __init__(self, session: SumoSession, network: RoadNetwork, route: Route, ego: Ego,
+                 config: ObserverConfig = ObserverConfig()) -> None:
+        self.session, self.network, self.route, self.ego = session, network, route, ego
+        self.config = config
+        self._hist: dict[str, deque[np.ndarray]] = {}
+        self._stop_lines = {(s.tls_id, s.link_index): s for s in network.stop_lines}
+        self._subscribed = False
+
+    def _subscribe(self) -> None:
+        api, tc = self.session.api, self.session.constants
+        r = self.config.radius + self.config.history_margin
+        api.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, r, [
+            tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LENGTH,
+            tc.VAR_WIDTH, tc.VAR_LANE_ID])
+        self._subscribed = True
+
+    def observe(self) -> Observation:
+        if not self._subscribed:
+            self._subscribe()
+        ego = self.ego.state()
+        agents = self._agents(ego)
+        return Observation(
+            step=self.session.step_count,
+            time=self.session.time,
+            ego=ego,
+            agents=agents,
+            lights=self._lights(),
+            lane=self._lane_context(ego),
+            route_progress=float(self.session.api.vehicle.getDistance(EGO_ID)),
+            distance_to_goal=self.distance_to_goal(ego),
+        )
+
+    # ----------------------------------------------------------------------------------------
+    def _agents(self, ego: np.ndarray) -> tuple[Agent, ...]:
+        api, tc = self.session.api, self.session.constants
+        seen: list[tuple[str, AgentKind, dict[int, object]]] = [
+            (ident, AgentKind.VEHICLE, values)
+            for ident, values in (api.vehicle.getContextSubscriptionResults(EGO_ID) or {}).items()
+            if ident != EGO_ID
+        ]
+        # Pedestrians are few: plain getters are simpler than a second context subscription on
+        # the ego, which would share the ego's result slot with the vehicle one.
+        reach = self.config.radius + self.config.history_margin
+        for ident in api.person.getIDList():
+            pos = api.person.getPosition(ident)
+            if math.hypot(pos[0] - ego[0], pos[1] - ego[1]) > reach:
+                continue
+            seen.append((ident, AgentKind.PERSON, {
+                tc.VAR_POSITION: pos, tc.VAR_ANGLE: api.person.getAngle(ident),
+                tc.VAR_SPEED: api.person.getSpeed(ident),
+                tc.VAR_LENGTH: api.person.getLength(ident),
+                tc.VAR_WIDTH: api.person.getWidth(ident),
+                tc.VAR_LANE_ID: api.person.getLaneID(ident),
+            }))
+        current: set[str] = set()
+        agents: list[Agent] = []
+        for ident, kind, v in seen:
+            fx, fy = v[tc.VAR_POSITION]  # type: ignore[misc]
+            yaw = yaw_from_sumo(float(v[tc.VAR_ANGLE]))  # type: ignore[arg-type]
+            length, width = float(v[tc.VAR_LENGTH]), float(v[tc.VAR_WIDTH])  # type: ignore[arg-type]
+            x, y = centre_from_front(fx, fy, yaw, length)
+            speed = float(v[tc.VAR_SPEED])  # type: ignore[arg-type]
+            vel = np.array([speed * math.cos(yaw), speed * math.sin(yaw)])
+            row = np.array([x, y, yaw, vel[0], vel[1]])
+            key = f"{kind.value}:{ident}"
+            current.add(key)
+            buf = self._hist.setdefault(key, deque(maxlen=HISTORY_LEN))
+            buf.append(row)
+            if math.hypot(x - ego[0], y - ego[1]) > self.config.radius:
+                continue
+            hist = np.array(buf)
+            if len(hist) < HISTORY_LEN:
+                hist = np.vstack([np.repeat(hist[:1], HISTORY_LEN - len(hist), axis=0), hist])
+            agents.append(Agent(
+                id=ident, kind=kind, pose=row[:3].copy(), velocity=vel, speed=speed,
+                accel=float(v.get(tc.VAR_ACCELERATION, 0.0)),  # type: ignore[arg-type]
+                length=length, width=width, history=hist,
+                lane_id=str(v.get(tc.VAR_LANE_ID, "")),
+            ))
+        # An agent that left the history radius starts afresh if it comes back: no gaps.
+        for key in set(self._hist) - current:
+            del self._hist[key]
+        agents.sort(key=lambda a: math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]))
+        return tuple(agents)
+
+    def _lights(self) -> tuple[TrafficLight, ...]:
+        api = self.session.api
+        out = []
+        for tls_id, link_index, dist, state in api.vehicle.getNextTLS(EGO_ID):
+            if dist > self.config.lights_ahead:
+                break
+            sl = self._stop_lines.get((tls_id, link_index))
+            pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
+                    else np.full(3, np.nan))
+            out.append(TrafficLight(tls_id=tls_id, link_index=int(link_index),
+                                    state=LightState.from_sumo(state), distance=float(dist),
+                                    stop_line=pose))
+        return tuple(out)
+
+    def _lane_context(self, ego: np.ndarray) -> LaneContext | None:
+        api = self.session.api
+        lane_id = api.vehicle.getLaneID(EGO_ID)
+        lane = self.network.lanes.get(lane_id)
+        if lane is None:
+            return None
+        s, r = lane.local_coordinates(ego[:2])
+        left = self.network.lanes.get(f"{lane.edge_id}_{lane.index + 1}")
+        right = self.network.lanes.get(f"{lane.edge_id}_{lane.index - 1}") if lane.index else None
+        return LaneContext(
+            lane_id=lane_id, edge_id=lane.edge_id, lane_index=lane.index, s=float(s),
+            offset=float(r), left_crossable=lane.left.crossable,
+            right_crossable=lane.right.crossable,
+            left_lane_id=left.id if left is not None and left.allows("passenger") else None,
+            right_lane_id=right.id if right is not None and right.allows("passenger") else None,
+            in_junction=lane.is_internal,
+        )
+
+    def distance_to_goal(self, ego: np.ndarray) -> float:
+        """Route distance from the ego's centre to the goal [m]; straight-line once past it."""
+        api, tc = self.session.api, self.session.constants
+        d = api.vehicle.getDrivingDistance(EGO_ID, self.route.edges[-1], self.route.goal_s)
+        if d == tc.INVALID_DOUBLE_VALUE or d < -1e6:
+            goal = self.route.goal_lane.position(self.route.goal_s, 0.0)
+            return float(math.hypot(goal[0] - ego[0], goal[1] - ego[1]))
+        return float(d) + 0.5 * self.ego.params.length
+

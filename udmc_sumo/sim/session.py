@@ -1,0 +1,138 @@
+"""Start, step and close one SUMO run: the only module that chooses between libsumo and traci.
+
+libsumo (in-process, fast) is the default. ``gui=True`` runs the same simulation through traci and
+``sumo-gui``, which needs a display. libsumo holds one simulation per process, so does this class.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from udmc_sumo.sumo_install import sumo_binary, sumo_home
+
+log = logging.getLogger(__name__)
+
+_ACTIVE: SumoSession | None = None
+
+
+class SumoStartError(RuntimeError):
+    """SUMO could not be started (no display for the GUI, bad network, second simulation...)."""
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    net_file: Path
+    step_length: float = 0.05
+    """Simulation step [s]; the paper's Ts."""
+    seed: int = 0
+    gui: bool = False
+    log_file: Path | None = None
+    """SUMO's own messages (warnings, collisions) go here; else they are discarded."""
+    extra_args: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.step_length <= 1.0:
+            raise ValueError(f"step_length must be in (0, 1] s, got {self.step_length}")
+
+    def sumo_args(self) -> list[str]:
+        args = [
+            "-n", str(self.net_file),
+            "--step-length", f"{self.step_length:g}",
+            "--seed", str(self.seed),
+            # Every contact counts: junctions are checked too, nobody is teleported or removed,
+            # and only physical overlap (not a min-gap violation) is a collision.
+            "--collision.check-junctions", "true",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--time-to-teleport", "-1",
+            "--pedestrian.model", "striping",
+            "--no-step-log", "true",
+            "--duration-log.disable", "true",
+        ]
+        if self.log_file is not None:
+            args += ["--log", str(self.log_file)]
+        else:
+            args += ["--no-warnings", "true"]
+        if self.gui:
+            args += ["--start", "true", "--quit-on-end", "true", "--delay", "50"]
+        return args + list(self.extra_args)
+
+
+def display_available() -> tuple[bool, str]:
+    """Whether a GUI can open here, and if not, why."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return False, "no display (DISPLAY is not set); run on a desktop or under xvfb-run"
+    return True, ""
+
+
+class SumoSession:
+    """One running simulation. Use as a context manager; ``api`` is libsumo or traci."""
+
+    def __init__(self, config: SessionConfig) -> None:
+        self.config = config
+        self.api: Any = None
+        self.step_count = 0
+
+    @property
+    def constants(self) -> ModuleType:
+        return self.api.constants
+
+    @property
+    def time(self) -> float:
+        """Simulation time [s] as integer steps times the step length (no float drift)."""
+        return self.step_count * self.config.step_length
+
+    def start(self) -> SumoSession:
+        global _ACTIVE
+        if _ACTIVE is not None:
+            raise SumoStartError("a SUMO simulation is already running in this process "
+                                 "(libsumo allows one; run episodes in separate processes)")
+        sumo_home()  # sets SUMO_HOME for SUMO's own tools when the wheel provides it
+        if self.config.gui:
+            ok, why = display_available()
+            if not ok:
+                raise SumoStartError(f"--gui: {why}")
+            import traci
+
+            self.api = traci
+            cmd = [str(sumo_binary("sumo-gui")), *self.config.sumo_args()]
+        else:
+            import libsumo
+
+            self.api = libsumo
+            cmd = [str(sumo_binary("sumo")), *self.config.sumo_args()]
+        log.debug("starting %s", " ".join(cmd))
+        try:
+            self.api.start(cmd)
+        except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError
+            raise SumoStartError(f"SUMO failed to start on {self.config.net_file}: {exc}") from exc
+        _ACTIVE = self
+        self.step_count = 0
+        return self
+
+    def step(self) -> None:
+        self.api.simulationStep()
+        self.step_count += 1
+
+    def close(self) -> None:
+        global _ACTIVE
+        if _ACTIVE is self:
+            try:
+                self.api.close()
+            except Exception as exc:  # closing a crashed simulation must not mask the crash
+                log.warning("closing SUMO failed: %s", exc)
+            _ACTIVE = None
+
+    def __enter__(self) -> SumoSession:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,214 @@
+"""Everything that is not the ego: scripted and random vehicles, pedestrians, light programs.
+
+All randomness comes from one ``numpy.random.Generator`` seeded by the episode, and SUMO itself is
+seeded with the same number, so a scenario plus a seed fully determines an episode.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from udmc_sumo.scenario import LightProgram, Scenario
+
+if TYPE_CHECKING:
+    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.sim.session import SumoSession
+
+log = logging.getLogger(__name__)
+
+_SPAWN_SPACING = 12.0  # [m] between random vehicles on one lane, so insertion is never blocked
+_MIN_TRIP = 60.0  # [m] random vehicles drive at least this far
+
+
+@dataclass(frozen=True)
+class LightPlan:
+    """A traffic-light program as applied: what the ego's signal shows when."""
+
+    tls_id: str
+    ego_links: tuple[int, ...]
+    phases: tuple[tuple[str, float], ...]
+    """(SUMO state string, duration [s])"""
+
+
+class Traffic:
+    def __init__(self, session: SumoSession, network: RoadNetwork, scenario: Scenario,
+                 ego_route: Route, seed: int) -> None:
+        self.session, self.network, self.scenario = session, network, scenario
+        self.ego_route = ego_route
+        traffic_seed = scenario.traffic.seed if scenario.traffic.seed is not None else seed
+        self.rng = np.random.default_rng(traffic_seed)
+        self.light_plans: list[LightPlan] = []
+
+    def populate(self) -> None:
+        self._scripted_vehicles()
+        self._random_vehicles()
+        self._pedestrians()
+        for program in self.scenario.lights:
+            self.light_plans.append(self._apply_light_program(program))
+
+    # -- vehicles ---------------------------------------------------------------------------
+    def _scripted_vehicles(self) -> None:
+        api = self.session.api
+        for i, spec in enumerate(self.scenario.vehicles):
+            field = f"vehicles[{i}]"
+            try:
+                route = self.network.route((spec.start.x, spec.start.y), (spec.goal.x, spec.goal.y),
+                                           start_heading=spec.start_heading)
+            except ValueError as exc:
+                raise self.scenario.error(field, str(exc)) from None
+            type_id = f"type_{spec.id}"
+            api.vehicletype.copy("DEFAULT_VEHTYPE", type_id)
+            api.vehicletype.setSpeedFactor(type_id, 1.0)
+            api.vehicletype.setSpeedDeviation(type_id, 0.0)
+            api.vehicletype.setMaxSpeed(type_id, spec.speed)
+            api.route.add(f"route_{spec.id}", list(route.edges))
+            api.vehicle.add(
+                spec.id, f"route_{spec.id}", typeID=type_id, depart=f"{spec.depart:.2f}",
+                departLane=str(route.start_lane.index), departPos=f"{route.start_s:.2f}",
+                departSpeed=f"{min(spec.speed, route.start_lane.speed_limit):.2f}",
+                arrivalPos=f"{route.goal_s:.2f}",
+            )
+            if not spec.lane_change:
+                api.vehicle.setLaneChangeMode(spec.id, 0)
+
+    def _spawn_candidates(self) -> list[tuple[str, float, float]]:
+        """(lane id, position, distance to the ego start) on normal passenger lanes."""
+        sx, sy = self.scenario.ego.start.x, self.scenario.ego.start.y
+        lo, hi = self.scenario.traffic.spawn_min, self.scenario.traffic.spawn_max
+        out = []
+        for lane in self.network.lanes.values():
+            if lane.is_internal or not lane.allows("passenger") or lane.length < 2 * _SPAWN_SPACING:
+                continue
+            for s in np.arange(_SPAWN_SPACING / 2, lane.length - 5.0, _SPAWN_SPACING):
+                x, y = lane.position(float(s), 0.0)
+                d = math.hypot(x - sx, y - sy)
+                if lo <= d <= hi:
+                    out.append((lane.id, float(s), d))
+        return out
+
+    def _random_vehicles(self) -> None:
+        count = self.scenario.traffic.count
+        if count == 0:
+            return
+        api = self.session.api
+        candidates = self._spawn_candidates()
+        edges = [e.getID() for e in self.network.sumolib_net.getEdges(withInternal=False)
+                 if e.allows("passenger")]
+        order = self.rng.permutation(len(candidates))
+        placed = 0
+        for idx in order:
+            if placed == count:
+                break
+            lane_id, pos, _ = candidates[idx]
+            lane = self.network.lanes[lane_id]
+            for _attempt in range(8):
+                dest = edges[int(self.rng.integers(len(edges)))]
+                found = api.simulation.findRoute(lane.edge_id, dest, vType="DEFAULT_VEHTYPE")
+                if found.edges and found.length >= _MIN_TRIP:
+                    break
+            else:
+                continue
+            vid = f"traffic_{placed}"
+            api.route.add(f"route_{vid}", list(found.edges))
+            api.vehicle.add(vid, f"route_{vid}", depart="now", departLane=str(lane.index),
+                            departPos=f"{pos:.2f}", departSpeed="max")
+            placed += 1
+        if placed < count:
+            log.warning("placed %d of %d random vehicles (not enough room %g-%g m from the ego)",
+                        placed, count, self.scenario.traffic.spawn_min,
+                        self.scenario.traffic.spawn_max)
+
+    # -- pedestrians ------------------------------------------------------------------------
+    def _pedestrians(self) -> None:
+        api = self.session.api
+        for i, spec in enumerate(self.scenario.pedestrians):
+            field = f"pedestrians[{i}]"
+            start = self._walk_lane(spec.start.x, spec.start.y, f"{field}.start")
+            goal = self._walk_lane(spec.goal.x, spec.goal.y, f"{field}.goal")
+            stages = api.simulation.findIntermodalRoute(
+                start[0].edge_id, goal[0].edge_id, departPos=start[1], arrivalPos=goal[1])
+            walk = [e for st in stages for e in st.edges]
+            if not walk:
+                raise self.scenario.error(field, "no walking route from start to goal")
+            api.person.add(spec.id, start[0].edge_id, start[1], depart=spec.depart)
+            api.person.appendWalkingStage(spec.id, walk, goal[1], speed=spec.speed)
+
+    def _walk_lane(self, x: float, y: float, field: str):  # -> tuple[Lane, float]
+        matches = [m for m in self.network.locate((x, y), vclass="pedestrian", max_dist=3.0)
+                   if not m.lane.is_internal]
+        if not matches:
+            raise self.scenario.error(field, f"({x:.1f}, {y:.1f}) is not on a sidewalk")
+        return matches[0].lane, float(min(max(matches[0].s, 0.1), matches[0].lane.length - 0.1))
+
+    # -- lights -----------------------------------------------------------------------------
+    def _apply_light_program(self, program: LightProgram) -> LightPlan:
+        api = self.session.api
+        tls_id, ego_links = self._ego_links(program)
+        logic = api.trafficlight.getAllProgramLogics(tls_id)[0]
+        states = [p.state for p in logic.phases]
+
+        def pick(allowed: str) -> str:
+            # Among the program's own (conflict-free) phases, the one where the ego's signal shows
+            # `allowed` and the most other streams flow, so crossing traffic stays busy.
+            best = [s for s in states if all(s[i] in allowed for i in ego_links)]
+            if not best:
+                raise self.scenario.error("lights", f"signal {tls_id} has no phase in which the "
+                                                    f"ego's links show '{allowed}'")
+            return max(best, key=lambda s: sum(c in "Gg" for c in s))
+
+        colours = {"red": pick("rR"), "green": pick("G") if any(
+            all(s[i] == "G" for i in ego_links) for s in states) else pick("Gg"),
+                   "yellow": pick("yY")}
+        phases: list[tuple[str, float]] = []
+        for k, (colour, duration) in enumerate(program.phases):
+            state = colours[colour]
+            nxt = program.phases[k + 1][0] if k + 1 < len(program.phases) else None
+            if nxt is not None and nxt != colour and duration > 3.0:
+                # Let the streams that lose their green see yellow first (3 s), within this phase,
+                # so the ego's own signal changes exactly when the scenario says.
+                following = colours[nxt]
+                amber = "".join("y" if c in "Gg" and following[j] in "rR" else c
+                                for j, c in enumerate(state))
+                phases += [(state, duration - 3.0), (amber, 3.0)]
+            else:
+                phases.append((state, duration))
+        last_state, _ = phases[-1]
+        phases[-1] = (last_state, 1e6)  # hold the last phase for the rest of the episode
+        tl = api.trafficlight
+        tl.setProgramLogic(tls_id, tl.Logic("udmc", 0, 0, [tl.Phase(d, s) for s, d in phases]))
+        tl.setProgram(tls_id, "udmc")
+        log.info("light %s: ego links %s follow %s", tls_id, ego_links, program.phases)
+        return LightPlan(tls_id=tls_id, ego_links=ego_links, phases=tuple(phases))
+
+    def _ego_links(self, program: LightProgram) -> tuple[str, tuple[int, ...]]:
+        api = self.session.api
+        edges = self.ego_route.edges
+        next_edge = {a: b for a, b in itertools.pairwise(edges)}
+        tls_ids = api.trafficlight.getIDList()
+        if program.junction != "ego" and program.junction not in tls_ids:
+            raise self.scenario.error("lights.junction", f"no traffic light '{program.junction}' "
+                                                         f"(known: {', '.join(tls_ids)})")
+        candidates = tls_ids if program.junction == "ego" else [program.junction]
+        found: list[tuple[int, str, tuple[int, ...]]] = []
+        for tls in candidates:
+            links = []
+            for i, group in enumerate(api.trafficlight.getControlledLinks(tls)):
+                for in_lane, out_lane, _via in group:
+                    a, b = in_lane.rsplit("_", 1)[0], out_lane.rsplit("_", 1)[0]
+                    if next_edge.get(a) == b:
+                        links.append(i)
+                        position = edges.index(a)
+            if links:
+                found.append((position, tls, tuple(sorted(set(links)))))
+        if not found:
+            raise self.scenario.error("lights.junction", "the ego's route passes no signal"
+                                      + ("" if program.junction == "ego"
+                                         else f" of '{program.junction}'"))
+        _, tls, links = min(found)
+        return tls, links
