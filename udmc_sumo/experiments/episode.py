@@ -115,6 +115,7 @@ def run_episode(
             traffic.populate()
             session.step()
             ego.on_inserted()
+            traffic.start_lights()
             observer = Observer(session, network, route, ego, observer_config)
             driver.reset(DriverContext(scenario=scenario, network=network, route=route, dt=dt,
                                        vehicle=vehicle, target_speed=scenario.target_speed,

@@ -52,6 +52,8 @@ class Observer:
         self._hist: dict[str, deque[np.ndarray]] = {}
         self._stop_lines = {(s.tls_id, s.link_index): s for s in network.stop_lines}
         self._subscribed = False
+        # Episode time starts when the ego is on the road (the step after its insertion).
+        self._step0 = session.step_count
 
     def _subscribe(self) -> None:
         api, tc = self.session.api, self.session.constants
@@ -67,8 +69,8 @@ class Observer:
         ego = self.ego.state()
         agents = self._agents(ego)
         return Observation(
-            step=self.session.step_count,
-            time=self.session.time,
+            step=self.session.step_count - self._step0,
+            time=(self.session.step_count - self._step0) * self.session.config.step_length,
             ego=ego,
             agents=agents,
             lights=self._lights(),

@@ -46,9 +46,13 @@ class Traffic:
         self.light_plans: list[LightPlan] = []
 
     def populate(self) -> None:
+        """Add vehicles and pedestrians; they enter with the next simulation step."""
         self._scripted_vehicles()
         self._random_vehicles()
         self._pedestrians()
+
+    def start_lights(self) -> None:
+        """Switch to the scenario's light programs; call at episode time 0."""
         for program in self.scenario.lights:
             self.light_plans.append(self._apply_light_program(program))
 

@@ -1,0 +1,114 @@
+"""The closed loop in real SUMO runs: smoke runs, goal reaching, the moved ego, the evidence."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from udmc_sumo.control.vehicle_model import VehicleParams, rollout_numpy
+from udmc_sumo.driver import Command, DriverContext, EgoMode
+from udmc_sumo.drivers import make_driver
+from udmc_sumo.experiments.episode import run_episode
+from udmc_sumo.observation import Observation
+from udmc_sumo.scenario import ScenarioError, load_scenario
+
+BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
+
+
+class ScriptedControl:
+    """A moved-mode Driver that plays back a fixed control and records what it saw."""
+
+    name = "scripted"
+    ego_mode = EgoMode.MOVED
+
+    def __init__(self, control_at: callable) -> None:
+        self.control_at = control_at
+        self.seen: list[Observation] = []
+
+    def reset(self, context: DriverContext) -> None:
+        self.context = context
+
+    def step(self, observation: Observation) -> Command:
+        self.seen.append(observation)
+        return Command(control=np.asarray(self.control_at(observation.time), dtype=float))
+
+
+class Exploding(ScriptedControl):
+    def step(self, observation: Observation) -> Command:
+        if observation.step >= 10:
+            raise RuntimeError("boom")
+        return super().step(observation)
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_smoke_run_each_builtin_scenario(name: str, tmp_path: Path) -> None:
+    result = run_episode(load_scenario(name), make_driver("sumo"), out_dir=tmp_path,
+                         max_time=3.0)
+    assert result.summary["end_reason"] == "time_limit"
+    steps = pd.read_parquet(tmp_path / "steps.parquet")
+    assert len(steps) == pytest.approx(3.0 / 0.05, abs=2)
+    assert steps["progress_m"].iloc[-1] > 1.0  # the ego started moving
+    assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", BUILTIN)
+def test_sumo_driver_reaches_the_goal(name: str) -> None:
+    result = run_episode(load_scenario(name), make_driver("sumo"))
+    assert result.summary["end_reason"] == "goal", result.summary
+    assert result.summary["collisions_sumo"] == 0
+    assert result.summary["travel_time_s"] < load_scenario(name).duration
+
+
+def test_moved_ego_follows_the_bicycle_model_in_sumo() -> None:
+    # Accelerate straight, then steer gently left: SUMO must show the ego where the model says.
+    def control(t: float) -> tuple[float, float]:
+        return (1.5, 0.0) if t < 2.0 else (0.0, 0.02)
+
+    driver = ScriptedControl(control)
+    run_episode(load_scenario("ml_acc"), driver, max_time=3.0)
+    seen = np.array([o.ego for o in driver.seen])
+    controls = np.array([control(o.time) for o in driver.seen[:-1]])
+    expected = rollout_numpy(seen[0], controls, VehicleParams(), 0.05)
+    assert np.allclose(seen[:, :2], expected[:, :2], atol=1e-6)
+    assert seen[-1, 3] == pytest.approx(3.0, abs=0.1)  # 1.5 m/s^2 for 2 s
+    assert seen[-1, 1] > seen[0, 1]  # steered left
+    assert driver.seen[-1].lane is not None and driver.seen[-1].lane.lane_id.startswith("-1_")
+
+
+def test_sumo_traffic_reacts_to_a_moved_ego(tmp_path: Path) -> None:
+    # The ego stands still in its lane; a scripted vehicle behind it must stop, not drive through.
+    text = (Path(load_scenario("ml_acc").source).read_text()
+            .split("[[vehicles]]")[0]
+            + '\n[[vehicles]]\nid = "follower"\nstart = [0.0, -5.25]\ngoal = [390.0, -5.25]\n'
+              'speed_kmh = 40\nlane_change = false\n')
+    scenario_file = tmp_path / "stand.toml"
+    scenario_file.write_text(text.replace("start = [20.0, -5.25]", "start = [60.0, -5.25]"))
+    driver = ScriptedControl(lambda t: (0.0, 0.0))
+    result = run_episode(load_scenario(scenario_file), driver, max_time=15.0)
+    assert result.summary["collisions_sumo"] == 0
+    follower = [a for a in driver.seen[-1].vehicles() if a.id == "follower"]
+    assert follower, "the follower should be near the ego"
+    assert follower[0].speed < 0.5
+    gap = driver.seen[-1].ego[0] - follower[0].pose[0]
+    assert 4.0 < gap < 15.0  # about one car length plus SUMO's minimum gap behind the ego
+
+
+def test_failure_part_way_still_writes_the_evidence(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError, match="boom"):
+        run_episode(load_scenario("ml_acc"), Exploding(lambda t: (0.0, 0.0)), out_dir=tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["end_reason"] == "error" and "boom" in summary["error"]
+    assert len(pd.read_parquet(tmp_path / "steps.parquet")) == 10  # steps 0..9
+
+
+def test_start_off_the_road_is_a_scenario_error(tmp_path: Path) -> None:
+    text = Path(load_scenario("ml_acc").source).read_text()
+    bad = tmp_path / "offroad.toml"
+    bad.write_text(text.replace("start = [20.0, -5.25]", "start = [20.0, -60.0]"))
+    with pytest.raises(ScenarioError, match=r"offroad.toml: ego.*start"):
+        run_episode(load_scenario(bad), make_driver("sumo"), max_time=1.0)
