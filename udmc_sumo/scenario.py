@@ -75,9 +75,12 @@ class PedestrianSpec:
 @dataclass(frozen=True)
 class LightProgram:
     junction: str
-    """``"ego"``: the first signalised junction on the ego's route; else a SUMO tls id."""
-    phases: tuple[tuple[str, float], ...]
+    """``"ego"``: the first signalised junction on the ego's route; ``"route"``: every one on
+    it; ``"all"``: every signal of the network (only with ``off``); else a SUMO tls id."""
+    phases: tuple[tuple[str, float], ...] = ()
     """(state of the ego's signal, duration [s]); the last phase is held."""
+    off: bool = False
+    """Switch the signal off: the junction's own right-of-way rules apply."""
 
 
 @dataclass(frozen=True)
@@ -334,6 +337,15 @@ def load_scenario(name_or_path: str | Path, network_override: Path | None = None
 
     lights = []
     for t in r.tables("lights"):
+        junction = t.string("junction", "ego")
+        if t.boolean("off", False):
+            if "phases" in t.table:
+                raise t.fail("phases", "give either phases or off = true, not both")
+            lights.append(LightProgram(junction=junction, off=True))
+            t.done()
+            continue
+        if junction == "all":
+            raise t.fail("junction", "'all' only goes with off = true")
         phases_raw = t._get("phases", True)
         phases: list[tuple[str, float]] = []
         if not isinstance(phases_raw, list) or not phases_raw:
@@ -345,7 +357,7 @@ def load_scenario(name_or_path: str | Path, network_override: Path | None = None
                 raise t.fail(f"phases[{i}]", f"expected [state, duration_s] with state in "
                                              f"{LIGHT_STATES} and duration > 0, got {ph!r}")
             phases.append((ph[0], float(ph[1])))
-        lights.append(LightProgram(junction=t.string("junction", "ego"), phases=tuple(phases)))
+        lights.append(LightProgram(junction=junction, phases=tuple(phases)))
         t.done()
 
     scenario = Scenario(

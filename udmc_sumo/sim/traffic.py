@@ -54,7 +54,12 @@ class Traffic:
     def start_lights(self) -> None:
         """Switch to the scenario's light programs; call at episode time 0."""
         for program in self.scenario.lights:
-            self.light_plans.append(self._apply_light_program(program))
+            for tls_id, links in self._targets(program):
+                if program.off:
+                    self.session.api.trafficlight.setProgram(tls_id, "off")
+                    log.info("light %s switched off", tls_id)
+                else:
+                    self.light_plans.append(self._apply_light_program(program, tls_id, links))
 
     # -- vehicles ---------------------------------------------------------------------------
     def _scripted_vehicles(self) -> None:
@@ -102,8 +107,8 @@ class Traffic:
             return
         api = self.session.api
         candidates = self._spawn_candidates()
-        edges = [e.getID() for e in self.network.sumolib_net.getEdges(withInternal=False)
-                 if e.allows("passenger")]
+        net = self.network.sumolib_net
+        reachable: dict[str, list[str]] = {}
         order = self.rng.permutation(len(candidates))
         placed = 0
         for idx in order:
@@ -111,12 +116,20 @@ class Traffic:
                 break
             lane_id, pos, _ = candidates[idx]
             lane = self.network.lanes[lane_id]
-            for _attempt in range(8):
-                dest = edges[int(self.rng.integers(len(edges)))]
+            if lane.edge_id not in reachable:
+                # Destinations known to be reachable, so SUMO's router is never asked in vain.
+                reached = net.getReachable(net.getEdge(lane.edge_id), vclass="passenger")
+                reachable[lane.edge_id] = sorted(e.getID() for e in reached
+                                                 if not e.isSpecial() and e.allows("passenger"))
+            dests = reachable[lane.edge_id]
+            found = None
+            for _attempt in range(8 if dests else 0):
+                dest = dests[int(self.rng.integers(len(dests)))]
                 found = api.simulation.findRoute(lane.edge_id, dest, vType="DEFAULT_VEHTYPE")
                 if found.edges and found.length >= _MIN_TRIP:
                     break
-            else:
+                found = None
+            if found is None:
                 continue
             vid = f"traffic_{placed}"
             api.route.add(f"route_{vid}", list(found.edges))
@@ -151,9 +164,9 @@ class Traffic:
         return matches[0].lane, float(min(max(matches[0].s, 0.1), matches[0].lane.length - 0.1))
 
     # -- lights -----------------------------------------------------------------------------
-    def _apply_light_program(self, program: LightProgram) -> LightPlan:
+    def _apply_light_program(self, program: LightProgram, tls_id: str,
+                             ego_links: tuple[int, ...]) -> LightPlan:
         api = self.session.api
-        tls_id, ego_links = self._ego_links(program)
         logic = api.trafficlight.getAllProgramLogics(tls_id)[0]
         states = [p.state for p in logic.phases]
 
@@ -184,35 +197,45 @@ class Traffic:
                 phases.append((state, duration))
         last_state, _ = phases[-1]
         phases[-1] = (last_state, 1e6)  # hold the last phase for the rest of the episode
+        if last_state != phases[0][0]:
+            # Never reached, but SUMO checks that the cycle's wrap-around has its yellow.
+            phases.append(("".join("y" if c in "Gg" and phases[0][0][j] in "rR" else c
+                                   for j, c in enumerate(last_state)), 3.0))
         tl = api.trafficlight
         tl.setProgramLogic(tls_id, tl.Logic("udmc", 0, 0, [tl.Phase(d, s) for s, d in phases]))
         tl.setProgram(tls_id, "udmc")
         log.info("light %s: ego links %s follow %s", tls_id, ego_links, program.phases)
         return LightPlan(tls_id=tls_id, ego_links=ego_links, phases=tuple(phases))
 
-    def _ego_links(self, program: LightProgram) -> tuple[str, tuple[int, ...]]:
+    def _targets(self, program: LightProgram) -> list[tuple[str, tuple[int, ...]]]:
+        """(tls id, link indices the ego's route uses there) for each signal the program sets."""
         api = self.session.api
-        edges = self.ego_route.edges
-        next_edge = {a: b for a, b in itertools.pairwise(edges)}
         tls_ids = api.trafficlight.getIDList()
-        if program.junction != "ego" and program.junction not in tls_ids:
+        if program.junction == "all":
+            return [(t, ()) for t in tls_ids]
+        if program.junction not in ("ego", "route") and program.junction not in tls_ids:
             raise self.scenario.error("lights.junction", f"no traffic light '{program.junction}' "
                                                          f"(known: {', '.join(tls_ids)})")
-        candidates = tls_ids if program.junction == "ego" else [program.junction]
+        edges = self.ego_route.edges
+        order = {e: i for i, e in enumerate(edges)}
+        next_edge = dict(itertools.pairwise(edges))
+        candidates = [program.junction] if program.junction in tls_ids else tls_ids
         found: list[tuple[int, str, tuple[int, ...]]] = []
         for tls in candidates:
-            links = []
+            links: set[int] = set()
+            position = 0
             for i, group in enumerate(api.trafficlight.getControlledLinks(tls)):
                 for in_lane, out_lane, _via in group:
                     a, b = in_lane.rsplit("_", 1)[0], out_lane.rsplit("_", 1)[0]
                     if next_edge.get(a) == b:
-                        links.append(i)
-                        position = edges.index(a)
+                        links.add(i)
+                        position = order[a]
             if links:
-                found.append((position, tls, tuple(sorted(set(links)))))
+                found.append((position, tls, tuple(sorted(links))))
         if not found:
             raise self.scenario.error("lights.junction", "the ego's route passes no signal"
-                                      + ("" if program.junction == "ego"
+                                      + ("" if program.junction in ("ego", "route")
                                          else f" of '{program.junction}'"))
-        _, tls, links = min(found)
-        return tls, links
+        found.sort()
+        chosen = found[:1] if program.junction == "ego" else found
+        return [(tls, links) for _, tls, links in chosen]
