@@ -45,9 +45,9 @@ def test_good_file_loads_with_units_converted(tmp_path: Path) -> None:
 
 
 def test_carla_frame_flips_y_and_heading(tmp_path: Path) -> None:
-    s = load_scenario(write(tmp_path, GOOD.replace('duration_s = 20', 'duration_s = 20\nframe = "carla"')
-                            .replace("start = [10.0, -1.75]",
-                                     "start = [10.0, -1.75]\nstart_heading_deg = 30")))
+    text = (GOOD.replace("duration_s = 20", 'duration_s = 20\nframe = "carla"')
+            .replace("start = [10.0, -1.75]", "start = [10.0, -1.75]\nstart_heading_deg = 30"))
+    s = load_scenario(write(tmp_path, text))
     m = s.in_map_frame((100.0, 50.0))
     assert (m.ego.start.x, m.ego.start.y) == pytest.approx((110.0, 51.75))
     assert m.ego.start_heading == pytest.approx(-math.radians(30))
@@ -85,5 +85,5 @@ def test_bad_files_fail_with_one_line_naming_file_and_field(tmp_path: Path, edit
 
 
 def test_unknown_scenario_name_lists_builtins() -> None:
-    with pytest.raises(ScenarioError, match="unknown scenario 'nope'.*ml_acc"):
+    with pytest.raises(ScenarioError, match=r"unknown scenario 'nope'.*ml_acc"):
         load_scenario("nope")

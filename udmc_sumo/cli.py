@@ -156,8 +156,15 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if verbose:
             raise
-        print(f"udmc-sumo: error: {type(exc).__name__}: {exc} (run with -v for details)",
-              file=sys.stderr)
+        from udmc_sumo.maps.opendrive import NetconvertError
+        from udmc_sumo.sim.session import SumoStartError
+        from udmc_sumo.sumo_install import SumoNotFoundError
+
+        if isinstance(exc, SumoStartError | NetconvertError | SumoNotFoundError):
+            print(f"udmc-sumo: error: {exc}", file=sys.stderr)  # says what to do already
+        else:
+            print(f"udmc-sumo: error: {type(exc).__name__}: {exc} (run with -v for details)",
+                  file=sys.stderr)
         return EXIT_RUN_FAILED
 
 

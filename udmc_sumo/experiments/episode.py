@@ -211,7 +211,7 @@ def _row(obs: Observation, command: Command, ego: Ego, step_ms: float) -> dict[s
 def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _Loop,
             wall0: float, dt: float, out_dir: Path | None) -> EpisodeResult:
     steps = pd.DataFrame(loop.rows)
-    ms = np.asarray(loop.step_ms) if loop.step_ms else np.full(1, np.nan)
+    ms = np.asarray(loop.step_ms)
     sim_time = len(loop.rows) * dt
     reached = loop.end_reason == "goal"
     summary: dict[str, Any] = {
@@ -227,7 +227,8 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         "goal_offset_m": round(route.goal_offset_m, 3),
         "collisions_sumo": len({c["other"] for c in loop.collisions}),
         "collision_events": loop.collisions,
-        "step_ms_mean": float(np.nanmean(ms)), "step_ms_max": float(np.nanmax(ms)),
+        "step_ms_mean": float(ms.mean()) if ms.size else None,
+        "step_ms_max": float(ms.max()) if ms.size else None,
         "error": loop.error,
     }
     if out_dir is not None:
