@@ -25,9 +25,11 @@ from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, Driver, DriverContext
 from udmc_sumo.maps.network import RoadNetwork, Route
 from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.metrics.episode_metrics import EpisodeMetrics
 from udmc_sumo.observation import AgentKind, Observation
 from udmc_sumo.scenario import Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
+from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic
@@ -58,6 +60,7 @@ class _Loop:
     collisions: list[dict[str, Any]] = field(default_factory=list)
     end_reason: str = "running"
     error: str = ""
+    metrics: EpisodeMetrics | None = None
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -105,7 +108,7 @@ def run_episode(
         out_dir.mkdir(parents=True, exist_ok=True)
     config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
                            log_file=None if out_dir is None else out_dir / "sumo.log")
-    loop = _Loop()
+    loop = _Loop(metrics=EpisodeMetrics(network, route, vehicle, dt))
     goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
     try:
         with SumoSession(config) as session:
@@ -148,6 +151,11 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
         command = driver.step(obs)
         loop.step_ms.append((time.perf_counter() - t0) * 1e3)
         loop.rows.append(_row(obs, command, ego, loop.step_ms[-1]))
+        if loop.metrics is not None:
+            cfg = loop.metrics.config
+            facts = collect_facts(session, obs, leader_range=cfg.leader_range_m,
+                                  cause_range=cfg.cause_range_m)
+            loop.rows[-1].update(loop.metrics.record(obs, command, facts, loop.step_ms[-1]))
         ego.apply(command.control)
         session.step()
         collided = _ego_collisions(api, obs.time + session.config.step_length)
@@ -231,6 +239,12 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         "step_ms_max": float(ms.max()) if ms.size else None,
         "error": loop.error,
     }
+    if loop.metrics is not None:
+        try:
+            summary.update(loop.metrics.summary(loop.collisions))
+        except Exception as exc:  # the evidence must still be written, and an error not masked
+            log.exception("metrics summary failed")
+            summary["metrics_error"] = f"{type(exc).__name__}: {exc}"
     if out_dir is not None:
         _write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=str))
         tmp = out_dir / "steps.parquet.tmp"
