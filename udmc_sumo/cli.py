@@ -34,6 +34,12 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenarios", help="list the built-in scenarios, one per line")
     sub.add_parser("drivers", help="list the available drivers, one per line")
+    table = sub.add_parser("table", help="results of many runs in the layout of the paper's "
+                                         "Table III (Markdown)")
+    table.add_argument("paths", nargs="+", type=Path, metavar="DIR",
+                       help="run folders or summary.json files (folders searched recursively)")
+    table.add_argument("--csv", type=Path, default=None, metavar="FILE",
+                       help="also write the table as CSV")
 
     run = sub.add_parser("run", help="run one episode of a scenario",
                          description="Run one episode and write steps.parquet, summary.json and "
@@ -52,6 +58,18 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--max-time", type=float, default=None, metavar="S",
                      help="stop after S simulated seconds (default: the scenario's limit)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    udmc = run.add_argument_group("udmc driver options")
+    udmc.add_argument("--predictor", choices=("igpr", "cv", "ctrv", "none"), default=None,
+                      help="motion predictor of surrounding agents (default: cv)")
+    udmc.add_argument("--no-prediction", action="store_true",
+                      help="agents stay where they are (the paper's w/o-prediction ablation)")
+    udmc.add_argument("--vehicle-shape", choices=("ellipse", "double-circle"), default=None,
+                      help="vehicle potential field (default: ellipse)")
+    udmc.add_argument("--no-ttc", action="store_true", help="drop the TTC field (ablation)")
+    udmc.add_argument("--uncertainty-aware", action="store_true",
+                      help="widen agent fields by the predictor's standard deviation")
+    udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
+                      help="NLP solver (default: ipopt)")
     for sp in (run,):
         sp.add_argument("-v", "--verbose", action="store_true", help="debug logging and "
                         "tracebacks")
@@ -69,6 +87,21 @@ def _cmd_scenarios() -> int:
         except ScenarioError as exc:
             line = f"{name:<20} (unavailable: {exc})"
         print(line)
+    return 0
+
+
+def _cmd_table(args: argparse.Namespace) -> int:
+    from udmc_sumo.experiments.table import summaries_table, to_markdown
+
+    try:
+        frame = summaries_table(args.paths)
+    except FileNotFoundError as exc:
+        raise UsageError(str(exc)) from None
+    if frame.empty:
+        raise UsageError("no summary.json found under " + ", ".join(map(str, args.paths)))
+    print(to_markdown(frame))
+    if args.csv is not None:
+        frame.to_csv(args.csv, index=False)
     return 0
 
 
@@ -113,7 +146,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     seed = scenario.seed if args.seed is None else args.seed
     out = args.out or Path("runs") / f"{scenario.name}-{args.driver}-s{seed}"
     try:
-        driver = make_driver(args.driver)
+        driver = make_driver(args.driver, **_driver_options(args))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     progress = _ProgressLine(f"{scenario.name}/{args.driver}", not args.quiet)
@@ -132,6 +165,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if s["reached_goal"] else EXIT_RUN_FAILED
 
 
+def _driver_options(args: argparse.Namespace) -> dict[str, object]:
+    """Driver options given on the command line (only those the user set)."""
+    opts: dict[str, object] = {}
+    if args.no_prediction and args.predictor not in (None, "none"):
+        raise UsageError("--no-prediction contradicts --predictor " + args.predictor)
+    if args.no_prediction:
+        opts["predictor"] = "none"
+    elif args.predictor is not None:
+        opts["predictor"] = args.predictor
+    if args.vehicle_shape is not None:
+        opts["vehicle_shape"] = args.vehicle_shape
+    if args.no_ttc:
+        opts["use_ttc"] = False
+    if args.uncertainty_aware:
+        opts["uncertainty_aware"] = True
+    if args.solver is not None:
+        opts["solver"] = args.solver
+    return opts
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
@@ -144,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_scenarios()
         if args.command == "drivers":
             return _cmd_drivers()
+        if args.command == "table":
+            return _cmd_table(args)
         return _cmd_run(args)
     except (ScenarioError, UsageError) as exc:
         if verbose:

@@ -3,23 +3,43 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from udmc_sumo.driver import Driver
 
 
-def _sumo() -> Driver:
+def _sumo(**options: Any) -> Driver:
     from udmc_sumo.drivers.sumo_driver import SumoDriver
 
+    if options:
+        raise ValueError(f"the sumo driver takes no options (got {', '.join(options)})")
     return SumoDriver()
 
 
+def _udmc(**options: Any) -> Driver:
+    from dataclasses import replace
+
+    from udmc_sumo.control.ocp import OcpConfig
+    from udmc_sumo.control.udmc import UdmcConfig, UDMCDriver
+
+    ocp_keys = {"vehicle_shape", "use_ttc", "solver"}
+    ocp = replace(OcpConfig(), **{k: v for k, v in options.items() if k in ocp_keys})
+    rest = {k: v for k, v in options.items() if k not in ocp_keys}
+    return UDMCDriver(UdmcConfig(ocp=ocp, **rest))
+
+
 # name -> (factory, one-line description); factories import lazily so that listing is cheap.
-DRIVERS: dict[str, tuple[Callable[[], Driver], str]] = {
+DRIVERS: dict[str, tuple[Callable[..., Driver], str]] = {
     "sumo": (_sumo, "SUMO's own car-following and lane-change models (reference autopilot)"),
+    "udmc": (_udmc, "UDMC: one nonlinear MPC with potential fields (the paper's method)"),
 }
 
 
-def make_driver(name: str) -> Driver:
+def make_driver(name: str, **options: Any) -> Driver:
+    """A Driver by name; ``options`` go to its configuration (e.g. ``predictor="cv"``)."""
     if name not in DRIVERS:
         raise ValueError(f"unknown driver '{name}' (known: {', '.join(DRIVERS)})")
-    return DRIVERS[name][0]()
+    try:
+        return DRIVERS[name][0](**options)
+    except TypeError as exc:
+        raise ValueError(f"driver '{name}': {exc}") from None

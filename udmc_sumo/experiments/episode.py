@@ -115,10 +115,12 @@ def run_episode(
             ego = Ego(session, vehicle, driver.ego_mode)
             ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
             traffic = Traffic(session, network, scenario, route, seed)
-            traffic.populate()
+            with session.quiet():
+                traffic.populate()
             session.step()
             ego.on_inserted()
-            traffic.start_lights()
+            with session.quiet():
+                traffic.start_lights()
             observer = Observer(session, network, route, ego, observer_config)
             driver.reset(DriverContext(scenario=scenario, network=network, route=route, dt=dt,
                                        vehicle=vehicle, target_speed=scenario.target_speed,

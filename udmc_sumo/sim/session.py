@@ -6,9 +6,11 @@ libsumo (in-process, fast) is the default. ``gui=True`` runs the same simulation
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -80,6 +82,8 @@ class SumoSession:
         self.config = config
         self.api: Any = None
         self.step_count = 0
+        self._null_fd: int | None = None
+        self._saved_fd: int | None = None
 
     @property
     def constants(self) -> ModuleType:
@@ -116,20 +120,44 @@ class SumoSession:
             raise SumoStartError(f"SUMO failed to start on {self.config.net_file}: {exc}") from exc
         _ACTIVE = self
         self.step_count = 0
+        if self.config.log_file is not None and not self.config.gui:
+            # In-process SUMO writes its warnings to this process's stderr as well as to the
+            # log file; keep them in the file only, so progress and errors stay readable.
+            self._null_fd = os.open(os.devnull, os.O_WRONLY)
+            self._saved_fd = os.dup(2)
         return self
 
+    @contextlib.contextmanager
+    def quiet(self) -> Iterator[None]:
+        """SUMO's console messages (already in the log file) are dropped inside this block."""
+        if self._null_fd is None or self._saved_fd is None:
+            yield
+            return
+        sys.stderr.flush()
+        os.dup2(self._null_fd, 2)
+        try:
+            yield
+        finally:
+            os.dup2(self._saved_fd, 2)
+
     def step(self) -> None:
-        self.api.simulationStep()
+        with self.quiet():
+            self.api.simulationStep()
         self.step_count += 1
 
     def close(self) -> None:
         global _ACTIVE
         if _ACTIVE is self:
             try:
-                self.api.close()
+                with self.quiet():
+                    self.api.close()
             except Exception as exc:  # closing a crashed simulation must not mask the crash
                 log.warning("closing SUMO failed: %s", exc)
             _ACTIVE = None
+        for fd in (self._null_fd, self._saved_fd):
+            if fd is not None:
+                os.close(fd)
+        self._null_fd = self._saved_fd = None
 
     def __enter__(self) -> SumoSession:
         return self.start()

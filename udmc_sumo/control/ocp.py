@@ -1,0 +1,384 @@
+"""The UDMC optimal control problem (paper eqs. ``basic_cost`` and ``NMPCOptProb``), built once.
+
+Direct multiple shooting over N steps of the dynamic bicycle model: the decision vector is
+``[x_0, u_0, x_1, u_1, ..., x_N]`` (stage-ordered, which structure-exploiting solvers such as
+fatrop detect), the constraints are the dynamics gaps ``x_{k+1} - f(x_k, u_k)`` and the input
+rates, stage by stage. Everything that changes from step to step -- the initial state, the
+reference, the lane lines of every horizon step, the predicted agents in fixed masked slots, the
+leader, the light -- is a parameter, so the NLP and its derivatives are generated once per
+configuration and each control step only fills one parameter vector.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from udmc_sumo.control import potentials as pf
+from udmc_sumo.control.potentials import PotentialConfig
+from udmc_sumo.control.vehicle_model import VehicleParams, step_casadi
+
+log = logging.getLogger(__name__)
+
+NX, NU = 6, 2
+TERMS = ("F_NR", "F_CR", "F_V", "F_TTC", "F_PD", "F_TL")
+_IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class OcpConfig:
+    """Structure, weights, bounds and solver of the OCP. Fields marked *structural* change the
+    NLP's shape; all others may differ between two OCPs of the same structure."""
+
+    horizon: int = 10
+    """N, number of control steps (structural)."""
+    dt: float = 0.05
+    """Ts [s] (structural)."""
+    max_vehicles: int = 8
+    """Vehicle slots (structural); the nearest ones are used."""
+    max_pedestrians: int = 4
+    """Pedestrian slots (structural)."""
+    line_slots: int = 4
+    """Lane-line slots per horizon step (structural)."""
+    vehicle_shape: str = "ellipse"
+    """``ellipse`` (F_VE, the paper's choice) or ``double-circle`` (F_VC) (structural)."""
+    use_ttc: bool = True
+    """Add F_TTC for the leader (structural; ``False`` is the paper's w/o-TTC ablation)."""
+    overtake_bias: float = 0.3
+    """[m] The leader's TTC field is centred this far to its right, so that a blocked ego
+    prefers to pass on the left (right-hand traffic) instead of balancing on the symmetric
+    saddle behind it. Not in the paper; 0 switches it off."""
+    q_lon: float = 1.0
+    """Longitudinal position error weight [1/m^2] (along the reference heading)."""
+    q_lat: float = 2.0
+    """Lateral position error weight [1/m^2]. Staying a lane (3.5 m) off the reference must
+    cost less over the horizon than following a much slower car (q_v dv^2), or overtaking can
+    never emerge from the cost; the authors' 10 on x and y makes the ego queue instead."""
+    q_yaw: float = 10.0
+    """Heading error weight [1/rad^2]."""
+    q_v: float = 1.5
+    """Speed error weight [s^2/m^2]."""
+    q_vy: float = 0.1
+    """Lateral velocity weight [s^2/m^2]."""
+    q_terminal: float = 5.0
+    """Factor on the tracking weights of the last state x_N: a short horizon (0.5 s) needs it
+    to damp lateral corrections (the authors' code left x_N out of the cost entirely)."""
+    r_a: float = 1.0
+    """Acceleration weight (R)."""
+    r_delta: float = 1.0
+    """Steering weight (R)."""
+    rd_a: float = 1.0
+    """Acceleration-rate weight (R_d), per step."""
+    rd_delta: float = 1000.0
+    """Steering-rate weight (R_d), per step."""
+    a_min: float = -6.0
+    """[m/s^2]"""
+    a_max: float = 3.0
+    """[m/s^2]"""
+    delta_max: float = 0.7
+    """Steering bound [rad]."""
+    da_max: float = 0.9
+    """Acceleration change per step [m/s^2] (18 m/s^3 at 20 Hz)."""
+    ddelta_max: float = 0.2
+    """Steering change per step [rad]."""
+    solver: str = "ipopt"
+    """``ipopt`` or ``fatrop``."""
+    max_iter: int = 30
+    """Iteration limit (the authors used 30 with IPOPT)."""
+    tol: float = 1e-6
+    """Solver tolerance."""
+    paper_solver_options: bool = False
+    """Use the authors' IPOPT options (tol 1e-8, acceptable_tol 1e-8), for comparisons."""
+    potentials: PotentialConfig = field(default_factory=PotentialConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "max_iter", "line_slots"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1")
+        for name in ("max_vehicles", "max_pedestrians"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative")
+        if self.dt <= 0:
+            raise ValueError("dt must be positive")
+        if self.vehicle_shape not in ("ellipse", "double-circle"):
+            raise ValueError(f"vehicle_shape must be 'ellipse' or 'double-circle', "
+                             f"got {self.vehicle_shape!r}")
+        if self.solver not in ("ipopt", "fatrop"):
+            raise ValueError(f"solver must be 'ipopt' or 'fatrop', got {self.solver!r}")
+        if not self.a_min < 0 < self.a_max:
+            raise ValueError("a_min < 0 < a_max required")
+
+
+class ParamLayout:
+    """Named blocks of the parameter vector; the host fills them by name."""
+
+    def __init__(self) -> None:
+        self.blocks: dict[str, tuple[slice, tuple[int, ...]]] = {}
+        self.size = 0
+
+    def add(self, name: str, *shape: int) -> None:
+        n = int(np.prod(shape))
+        self.blocks[name] = (slice(self.size, self.size + n), shape)
+        self.size += n
+
+    def symbol(self, p: ca.SX, name: str) -> ca.SX:
+        """Row-major view of block ``name`` as an SX matrix (or vector)."""
+        sl, shape = self.blocks[name]
+        flat = p[sl]
+        if len(shape) == 1:
+            return flat
+        rows, cols = shape[0], int(np.prod(shape[1:]))
+        return ca.reshape(flat, cols, rows).T
+
+    def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        out = np.zeros(self.size)
+        for name, (sl, shape) in self.blocks.items():
+            if name not in values:
+                raise KeyError(f"parameter block '{name}' missing")
+            v = np.asarray(values[name], dtype=float)
+            if v.shape != shape:
+                raise ValueError(f"parameter block '{name}': shape {v.shape}, expected {shape}")
+            out[sl] = v.ravel()
+        return out
+
+
+@dataclass
+class OcpResult:
+    u: np.ndarray
+    """(N, 2) controls"""
+    x: np.ndarray
+    """(N+1, 6) states"""
+    success: bool
+    status: str
+    iterations: int
+    solve_ms: float
+    cost: float
+    terms: dict[str, float]
+    lam_g: np.ndarray | None = None
+
+
+class UdmcOcp:
+    """The NLP, its solver and the per-term potential evaluator, built once."""
+
+    def __init__(self, config: OcpConfig = OcpConfig(),
+                 vehicle: VehicleParams = VehicleParams()) -> None:
+        self.config, self.vehicle = config, vehicle
+        t0 = time.perf_counter()
+        self.layout = self._make_layout()
+        self._build()
+        self.build_s = time.perf_counter() - t0
+        log.debug("OCP built in %.2f s (%d variables, %d constraints, %d parameters)",
+                  self.build_s, self.nw, self.ng, self.layout.size)
+
+    # -- structure ----------------------------------------------------------------------------
+    def _make_layout(self) -> ParamLayout:
+        c = self.config
+        n, k, q, nl = c.horizon, c.max_vehicles, c.max_pedestrians, c.line_slots
+        lay = ParamLayout()
+        lay.add("x0", NX)
+        lay.add("u_prev", NU)
+        lay.add("ref", n, 4)  # x, y, yaw, v of horizon steps 1..N
+        lay.add("line_offset", n, nl)  # lateral offset in the reference frame, left positive
+        lay.add("line_nr", n, nl)  # 1 where the line is non-crossable (F_NR)
+        lay.add("line_cr", n, nl)  # 1 where the line is crossable (F_CR)
+        lay.add("veh", k, n * 3)  # predicted x, y, yaw per step
+        lay.add("veh_shape", k, 4)  # mask, r_a, r_b, inflate
+        lay.add("lead", n, 2)  # predicted leader position per step
+        lay.add("lead_info", 3)  # mask, leader world-frame velocity vx, vy
+        lay.add("ped", q, n * 2)  # predicted x, y per step
+        lay.add("ped_shape", q, 2)  # mask, inflate
+        lay.add("tl", 6)  # c_TL, stop px, py, phi, left edge, right edge
+        return lay
+
+    def _stage_terms(self, xk: ca.SX, k: int, P: dict[str, ca.SX]) -> list[ca.SX]:
+        """Potential terms at horizon step k+1 (state ``xk``), in ``TERMS`` order."""
+        c, cfg = self.config, self.config.potentials
+        px, py, yaw = xk[0], xk[1], xk[2]
+        ref = P["ref"][k, :]
+        r = pf.lateral_coordinate(px, py, ref[0], ref[1], ref[2])
+        f_nr = f_cr = 0
+        for j in range(c.line_slots):
+            off = P["line_offset"][k, j]
+            # The free side of a line is the side of the reference path (offset sign).
+            side = ca.sign(off) + (off == 0)
+            f_nr += P["line_nr"][k, j] * pf.f_nr(side * (off - r), cfg)
+            f_cr += P["line_cr"][k, j] * pf.f_cr(off - r, cfg)
+        ego = ca.vertcat(px, py, yaw)
+        f_v = 0
+        for i in range(c.max_vehicles):
+            ax, ay, ayaw = (P["veh"][i, 3 * k + m] for m in range(3))
+            mask, ra, rb, infl = (P["veh_shape"][i, m] for m in range(4))
+            if c.vehicle_shape == "ellipse":
+                f_v += mask * pf.f_ve(ego, ax, ay, ayaw, cfg, r_a=ra, r_b=rb, inflate=infl)
+            else:
+                f_v += mask * pf.f_vc(ego, ax, ay, ayaw, cfg)
+        f_ttc = 0
+        if c.use_ttc:
+            lx = P["lead"][k, 0] + c.overtake_bias * ca.sin(ref[2])
+            ly = P["lead"][k, 1] - c.overtake_bias * ca.cos(ref[2])
+            info = P["lead_info"]
+            f_ttc = info[0] * pf.f_ttc(xk, lx, ly, info[1], info[2], cfg)
+        f_pd = 0
+        for i in range(c.max_pedestrians):
+            f_pd += P["ped_shape"][i, 0] * pf.f_pd(ego, P["ped"][i, 2 * k], P["ped"][i, 2 * k + 1],
+                                                   cfg, inflate=P["ped_shape"][i, 1])
+        tl = P["tl"]
+        f_tl = tl[0] * pf.f_tl(ego, tl[1], tl[2], tl[3], tl[4], tl[5], cfg,
+                               front_offset=0.5 * self.vehicle.length)
+        return [f_nr, f_cr, f_v, f_ttc, f_pd, f_tl]
+
+    def _build(self) -> None:
+        c, n = self.config, self.config.horizon
+        p = ca.SX.sym("p", self.layout.size)
+        P = {name: self.layout.symbol(p, name) for name in self.layout.blocks}
+        xs = [ca.SX.sym(f"x{k}", NX) for k in range(n + 1)]
+        us = [ca.SX.sym(f"u{k}", NU) for k in range(n)]
+        w: list[ca.SX] = []
+        for k in range(n):
+            w += [xs[k], us[k]]
+        w.append(xs[n])
+        g: list[ca.SX] = []
+        self._g_eq: list[bool] = []
+        cost = 0
+        terms_total = [0] * len(TERMS)
+        u_prev = P["u_prev"]
+        for k in range(n):
+            # Dynamics gap of stage k, then the input-rate rows (fatrop wants them stage-wise).
+            g.append(xs[k + 1] - step_casadi(xs[k], us[k], self.vehicle, c.dt))
+            self._g_eq += [True] * NX
+            g.append(us[k] - (u_prev if k == 0 else us[k - 1]))
+            self._g_eq += [False] * NU
+            du = us[k] - (u_prev if k == 0 else us[k - 1])
+            x1, ref = xs[k + 1], P["ref"][k, :]
+            ex, ey = x1[0] - ref[0], x1[1] - ref[1]
+            cr, sr = ca.cos(ref[2]), ca.sin(ref[2])
+            e_lon, e_lat = cr * ex + sr * ey, -sr * ex + cr * ey
+            wk = c.q_terminal if k == n - 1 else 1.0
+            cost += wk * (c.q_lon * e_lon**2 + c.q_lat * e_lat**2
+                          + c.q_yaw * (x1[2] - ref[2]) ** 2 + c.q_v * (x1[3] - ref[3]) ** 2
+                          + c.q_vy * x1[4] ** 2)
+            cost += c.r_a * us[k][0] ** 2 + c.r_delta * us[k][1] ** 2
+            cost += c.rd_a * du[0] ** 2 + c.rd_delta * du[1] ** 2
+            stage = self._stage_terms(x1, k, P)
+            for i, t in enumerate(stage):
+                terms_total[i] += t
+            cost += sum(stage)
+        self.nw = (n + 1) * NX + n * NU
+        wv, gv = ca.vertcat(*w), ca.vertcat(*g)
+        self.ng = gv.shape[0]
+        nlp = {"x": wv, "p": p, "f": cost, "g": gv}
+        self._solver = ca.nlpsol("udmc", c.solver, nlp, self._solver_options())
+        self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*terms_total)])
+        # Index helpers into the stage-ordered decision vector.
+        stride = NX + NU
+        self._ix = np.array([[k * stride + i for i in range(NX)] for k in range(n + 1)])
+        self._iu = np.array([[k * stride + NX + i for i in range(NU)] for k in range(n)])
+        self._lbg = np.zeros(self.ng)
+        self._ubg = np.zeros(self.ng)
+        for k in range(n):
+            r0 = k * (NX + NU) + NX
+            self._lbg[r0:r0 + NU] = [-c.da_max, -c.ddelta_max]
+            self._ubg[r0:r0 + NU] = [c.da_max, c.ddelta_max]
+
+    def _solver_options(self) -> dict[str, Any]:
+        c = self.config
+        common: dict[str, Any] = {"print_time": False, "error_on_fail": False}
+        if c.solver == "fatrop":
+            return {**common, "structure_detection": "auto", "equality": self._g_eq,
+                    "fatrop": {"print_level": 0, "max_iter": c.max_iter, "tol": c.tol,
+                               "mu_init": 1e-1}}
+        if c.paper_solver_options:
+            ipopt = {"max_iter": c.max_iter, "print_level": 0, "acceptable_tol": 1e-8,
+                     "acceptable_obj_change_tol": 1e-6}
+        else:
+            ipopt = {"max_iter": c.max_iter, "print_level": 0, "tol": c.tol,
+                     "acceptable_tol": 1e-4, "acceptable_iter": 3,
+                     "warm_start_init_point": "yes", "mu_init": 1e-2,
+                     "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
+                     "sb": "yes"}
+        if not c.paper_solver_options:
+            ipopt["sb"] = "yes"
+        return {**common, "ipopt": ipopt}
+
+    def neutral_values(self, x0: np.ndarray) -> dict[str, np.ndarray]:
+        """Parameter blocks with every optional term switched off and well posed.
+
+        Masked slots still enter the expressions (times 0), so they must evaluate finitely:
+        agents are parked 1 km away with the default shape, lines 100 m to the side.
+        """
+        c, pc = self.config, self.config.potentials
+        n, k, q, nl = c.horizon, c.max_vehicles, c.max_pedestrians, c.line_slots
+        far = np.asarray(x0[:2], dtype=float) + 1e3
+        veh = np.zeros((k, n * 3))
+        veh[:, 0::3], veh[:, 1::3] = far
+        ped = np.zeros((q, n * 2))
+        ped[:, 0::2], ped[:, 1::2] = far
+        return {
+            "x0": np.asarray(x0, dtype=float), "u_prev": np.zeros(NU),
+            "ref": np.tile(np.r_[x0[:3], 0.0], (n, 1)),
+            "line_offset": np.full((n, nl), 100.0), "line_nr": np.zeros((n, nl)),
+            "line_cr": np.zeros((n, nl)),
+            "veh": veh, "veh_shape": np.tile([0.0, pc.r_a, pc.r_b, 0.0], (k, 1)),
+            "lead": np.tile(far, (n, 1)), "lead_info": np.zeros(3),
+            "ped": ped, "ped_shape": np.zeros((q, 2)),
+            "tl": np.array([0.0, *far, 0.0, 1.75, -1.75]),
+        }
+
+    # -- solving ------------------------------------------------------------------------------
+    def bounds(self, x0: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config
+        lbx, ubx = np.full(self.nw, -np.inf), np.full(self.nw, np.inf)
+        lbx[self._ix[0]] = ubx[self._ix[0]] = x0
+        lbx[self._ix[1:, 3]], ubx[self._ix[1:, 3]] = 0.0, v_max
+        lbx[self._iu[:, 0]], ubx[self._iu[:, 0]] = c.a_min, c.a_max
+        lbx[self._iu[:, 1]], ubx[self._iu[:, 1]] = -c.delta_max, c.delta_max
+        return lbx, ubx
+
+    def solve(self, params: np.ndarray, x_guess: np.ndarray, u_guess: np.ndarray,
+              v_max: float, lam_g: np.ndarray | None = None) -> OcpResult:
+        """Solve from the initial state ``params['x0']`` with the given initial guess."""
+        x0 = params[self.layout.blocks["x0"][0]]
+        w0 = np.zeros(self.nw)
+        w0[self._ix] = x_guess
+        w0[self._iu] = u_guess
+        w0[self._ix[0]] = x0
+        lbx, ubx = self.bounds(x0, v_max)
+        w0 = np.clip(w0, lbx, ubx)
+        args: dict[str, Any] = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx,
+                                "lbg": self._lbg, "ubg": self._ubg}
+        if lam_g is not None and self.config.solver == "ipopt":
+            args["lam_g0"] = lam_g
+        t0 = time.perf_counter()
+        sol = self._solver(**args)
+        solve_ms = (time.perf_counter() - t0) * 1e3
+        stats = self._solver.stats()
+        status = str(stats.get("return_status", stats.get("success", "")))
+        success = bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
+        w = np.asarray(sol["x"]).ravel()
+        if not np.all(np.isfinite(w)):
+            success, status = False, f"{status} (non-finite solution)"
+        terms = np.asarray(self._terms(w, params)).ravel()
+        return OcpResult(
+            u=w[self._iu], x=w[self._ix], success=success, status=status,
+            iterations=int(stats.get("iter_count", 0)), solve_ms=solve_ms,
+            cost=float(sol["f"]), terms={t: float(v) for t, v in zip(TERMS, terms, strict=True)},
+            lam_g=np.asarray(sol["lam_g"]).ravel(),
+        )
+
+
+def shift_guess(x: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
+                dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The previous plan shifted one step, its tail extended by repeating the last input."""
+    from udmc_sumo.control.vehicle_model import step_numpy
+
+    u_new = np.vstack([u[1:], u[-1:]])
+    x_new = np.vstack([x[1:], step_numpy(x[-1], u[-1], vehicle, dt)[None, :]])
+    if not math.isfinite(float(x_new.sum())):
+        raise ValueError("non-finite warm start")
+    return x_new, u_new

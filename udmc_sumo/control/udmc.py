@@ -1,0 +1,260 @@
+"""``UDMCDriver``: Observation -> one OCP solve -> Command (paper Sec. IV).
+
+Each step fills the OCP's parameter vector from the Observation: the reference of the horizon
+from the smoothed global path, the lane lines of every horizon step (real markings, plus the
+virtual fields in junctions and turning lanes), the surrounding vehicles and pedestrians with
+their predicted next N poses in fixed masked slots, the leader for the TTC field and the red
+light. It warm-starts from the shifted previous solution, checks the solver's status and falls
+back to the shifted previous plan (or, without one, to braking along the lane), counting every
+fallback as a solver failure.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
+from udmc_sumo.control.vehicle_model import rollout_numpy
+from udmc_sumo.driver import Command, DriverContext, EgoMode
+from udmc_sumo.maps.route import ReferencePath, lane_lines, reference_horizon
+from udmc_sumo.observation import Agent, LightState, Observation
+
+if TYPE_CHECKING:
+    from udmc_sumo.prediction import Predictor
+
+log = logging.getLogger(__name__)
+
+_REF_VEH_LENGTH, _REF_VEH_WIDTH = 4.69, 1.85  # the car Table II's r_a, r_b were tuned for
+
+
+@dataclass(frozen=True)
+class UdmcConfig:
+    """Options of the UDMC Driver around its OCP."""
+
+    ocp: OcpConfig = field(default_factory=OcpConfig)
+    predictor: str = "cv"
+    """Motion predictor of surrounding agents: ``igpr``, ``cv``, ``ctrv`` or ``none``."""
+    uncertainty_aware: bool = False
+    """Widen vehicle and pedestrian fields by the predictor's standard deviation."""
+    vehicle_radius: float = 60.0
+    """Vehicles farther than this from the ego are ignored [m]."""
+    pedestrian_radius: float = 30.0
+    """[m]"""
+    leader_range: float = 60.0
+    """Look this far ahead along the path for a leader [m]."""
+    speed_margin: float = 1.05
+    """Hard speed bound = target speed times this."""
+    max_fallback_steps: int = 5
+    """Consecutive failures served from the previous plan before braking."""
+    fallback_decel: float = 3.0
+    """Deceleration when braking along the lane [m/s^2]."""
+    yellow_decel: float = 3.0
+    """Stop for yellow when the stop line can be reached with this deceleration [m/s^2]."""
+
+
+class UDMCDriver:
+    name = "udmc"
+    ego_mode = EgoMode.MOVED
+
+    def __init__(self, config: UdmcConfig = UdmcConfig()) -> None:
+        self.config = config
+        self.ocp: UdmcOcp | None = None
+        self.predictors: dict[str, Predictor] = {}
+
+    # -- set-up -------------------------------------------------------------------------------
+    def reset(self, context: DriverContext) -> None:
+        from udmc_sumo.prediction import make_predictor
+
+        self.context = context
+        cfg = self.config
+        ocp_cfg = replace(cfg.ocp, dt=context.dt)
+        if self.ocp is None or self.ocp.config != ocp_cfg or self.ocp.vehicle != context.vehicle:
+            self.ocp = UdmcOcp(ocp_cfg, context.vehicle)
+        self.predictors = {kind: make_predictor(cfg.predictor, kind)
+                           for kind in ("vehicle", "pedestrian")}
+        route = context.route
+        self.path = ReferencePath.from_route(context.network, route)
+        self._s: float | None = None
+        self._plan_x: np.ndarray | None = None
+        self._plan_u: np.ndarray | None = None
+        self._lam_g: np.ndarray | None = None
+        self._since_success = 0
+        self._u_prev = np.zeros(2)
+        self.v_max = context.target_speed * cfg.speed_margin
+
+    # -- one step -----------------------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        assert self.ocp is not None, "reset() first"
+        t0 = time.perf_counter()
+        n = self.ocp.config.horizon
+        ego = obs.ego
+        s0, _ = self.path.project(ego[:2], s_hint=self._s)
+        self._s = s0
+        ref6 = reference_horizon(self.path, s0, float(ego[3]), self.context.target_speed, n=n,
+                                 dt=self.ocp.config.dt)
+        ref = ref6[1:, :4].copy()
+        ref[:, 2] = _unwrap_near(ref[:, 2], float(ego[2]))
+        s_steps = np.array([self.path.project(r[:2], s_hint=s0)[0] for r in ref6[1:]])
+        lines = lane_lines(self.path, self.context.network, s_steps,
+                           slots=self.ocp.config.line_slots)
+        values, predictions = self._agents(obs, s0)
+        values.update(self._light(obs, lines))
+        values["x0"] = ego
+        values["u_prev"] = self._u_prev
+        values["ref"] = ref
+        values["line_offset"] = lines.offset
+        values["line_nr"] = (lines.kind == 2).astype(float)
+        values["line_cr"] = (lines.kind == 1).astype(float)
+        params = self.ocp.layout.pack(values)
+        x_guess, u_guess = self._guess(ego, ref)
+        prep_ms = (time.perf_counter() - t0) * 1e3
+        res = self.ocp.solve(params, x_guess, u_guess, self.v_max, self._lam_g)
+        if res.success:
+            self._plan_x, self._plan_u, self._lam_g = res.x, res.u, res.lam_g
+            self._since_success = 0
+            control, planned = res.u[0], res.x
+        else:
+            self._lam_g = None
+            control, planned = self._fallback(ego, ref)
+        self._u_prev = np.asarray(control, dtype=float)
+        return Command(
+            control=self._u_prev.copy(), planned_states=planned, predictions=predictions,
+            potentials=res.terms,
+            solver={"success": res.success, "status": res.status,
+                    "iterations": res.iterations, "solve_ms": res.solve_ms,
+                    "prep_ms": prep_ms},
+        )
+
+    def _guess(self, ego: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.ocp.config.horizon  # type: ignore[union-attr]
+        if self._plan_x is not None and self._plan_u is not None:
+            x, u = shift_guess(self._plan_x, self._plan_u, self.context.vehicle,
+                               self.context.dt)
+            # The ego's yaw is wrapped to (-pi, pi]; the plan's is continuous. Bring the plan
+            # into the ego's branch, or the guess would start 2 pi away from x0.
+            x[:, 2] += 2 * math.pi * round((float(ego[2]) - x[0, 2]) / (2 * math.pi))
+            x[0] = ego
+            return x, u
+        x = np.zeros((n + 1, 6))
+        x[0] = ego
+        x[1:, :3] = ref[:, :3]
+        x[1:, 3] = ref[:, 3]
+        return x, np.zeros((n, 2))
+
+    def _fallback(self, ego: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted previous plan while it lasts; else brake and steer towards the reference."""
+        self._since_success += 1
+        cfg, c = self.config, self.ocp.config  # type: ignore[union-attr]
+        if (self._plan_u is not None and self._since_success <= cfg.max_fallback_steps
+                and self._since_success < c.horizon):
+            u = self._plan_u[self._since_success]
+            x = self._plan_x[self._since_success:]  # type: ignore[index]
+            return np.asarray(u, dtype=float), x
+        # The old plan is used up: the next solve starts afresh from the reference.
+        self._plan_x = self._plan_u = None
+        # Pure pursuit on the reference point two steps ahead, braking firmly.
+        tx, ty = ref[min(3, len(ref) - 1), :2]
+        alpha = math.atan2(ty - ego[1], tx - ego[0]) - ego[2]
+        look = max(math.hypot(tx - ego[0], ty - ego[1]), 1.0)
+        wheelbase = self.context.vehicle.lf + self.context.vehicle.lr
+        delta = float(np.clip(math.atan2(2 * wheelbase * math.sin(alpha), look),
+                              -c.delta_max, c.delta_max))
+        a = -cfg.fallback_decel if ego[3] > 0.1 else 0.0
+        u = np.array([a, delta])
+        return u, rollout_numpy(ego, np.tile(u, (c.horizon, 1)), self.context.vehicle,
+                                self.context.dt)
+
+    # -- parameters from the Observation -----------------------------------------------------
+    def _agents(self, obs: Observation, s0: float) -> tuple[dict[str, np.ndarray],
+                                                           dict[str, np.ndarray]]:
+        c, cfg = self.ocp.config, self.config  # type: ignore[union-attr]
+        n, k, q = c.horizon, c.max_vehicles, c.max_pedestrians
+        ego = obs.ego
+        out = {
+            "veh": np.zeros((k, n * 3)), "veh_shape": np.zeros((k, 4)),
+            "lead": np.zeros((n, 2)), "lead_info": np.zeros(3),
+            "ped": np.zeros((q, n * 2)), "ped_shape": np.zeros((q, 2)),
+        }
+        # Park unused slots far away so that their (masked) terms are tiny and well scaled.
+        out["veh"][:, 0::3] = ego[0] + 1e3
+        out["veh"][:, 1::3] = ego[1] + 1e3
+        out["ped"][:, 0::2] = ego[0] + 1e3
+        out["ped"][:, 1::2] = ego[1] + 1e3
+        out["lead"][:] = ego[:2] + 1e3
+        predictions: dict[str, np.ndarray] = {}
+
+        def near(agents: tuple[Agent, ...], radius: float, slots: int) -> list[Agent]:
+            d = [(math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]), a) for a in agents]
+            return [a for dist, a in sorted(d, key=lambda t: t[0]) if dist <= radius][:slots]
+
+        vehicles = near(obs.vehicles(), cfg.vehicle_radius, k)
+        if vehicles:
+            pred = self.predictors["vehicle"].predict(np.stack([a.history for a in vehicles]),
+                                                      dt=c.dt, horizon=n)
+            for i, a in enumerate(vehicles):
+                m = pred.mean[i]
+                out["veh"][i] = m.ravel()
+                infl = float(np.max(pred.std[i, :, :2])) if cfg.uncertainty_aware else 0.0
+                pcfg = c.potentials
+                out["veh_shape"][i] = (1.0, pcfg.r_a * a.length / _REF_VEH_LENGTH,
+                                       pcfg.r_b * a.width / _REF_VEH_WIDTH, infl)
+                predictions[a.id] = m
+            lead = self._leader(vehicles, s0)
+            if lead is not None:
+                out["lead"] = pred.mean[lead, :, :2]
+                out["lead_info"] = np.array([1.0, *vehicles[lead].velocity])
+        persons = near(obs.persons(), cfg.pedestrian_radius, q)
+        if persons:
+            pred = self.predictors["pedestrian"].predict(np.stack([a.history for a in persons]),
+                                                         dt=c.dt, horizon=n)
+            for i, a in enumerate(persons):
+                out["ped"][i] = pred.mean[i, :, :2].ravel()
+                infl = float(np.max(pred.std[i, :, :2])) if cfg.uncertainty_aware else 0.0
+                out["ped_shape"][i] = (1.0, infl)
+                predictions[a.id] = pred.mean[i]
+        return out, predictions
+
+    def _leader(self, vehicles: list[Agent], s0: float) -> int | None:
+        """Index of the nearest vehicle ahead on the path, moving the same way."""
+        best: tuple[float, int] | None = None
+        for i, a in enumerate(vehicles):
+            s, d = self.path.project(a.pose[:2], s_hint=s0, window=self.config.leader_range)
+            if not 0.0 < s - s0 <= self.config.leader_range:
+                continue
+            if abs(d) > 0.5 * self.path.lane_at(s).width + 0.3:
+                continue
+            rel = math.cos(a.pose[2] - float(self.path.heading(s)))
+            if rel < math.cos(math.radians(60)):
+                continue  # crossing or oncoming: the vehicle fields handle it, not TTC
+            if best is None or s < best[0]:
+                best = (s, i)
+        return None if best is None else best[1]
+
+    def _light(self, obs: Observation, lines: Any) -> dict[str, np.ndarray]:
+        tl = np.zeros(6)
+        for light in obs.lights:
+            if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
+                continue
+            if light.state is LightState.GREEN or light.state is LightState.OFF:
+                break
+            v = float(obs.ego[3])
+            if light.state is LightState.YELLOW and v**2 > 2 * self.config.yellow_decel * \
+                    light.distance:
+                break  # too close to stop comfortably: yellow lets us pass
+            half = 0.5 * float(lines.lane_width[0])
+            tl = np.array([1.0, *light.stop_line, half, -half])
+            break
+        return {"tl": tl}
+
+
+def _unwrap_near(yaws: np.ndarray, anchor: float) -> np.ndarray:
+    """Headings made continuous and within pi of ``anchor`` (the ego's yaw)."""
+    out = np.unwrap(np.asarray(yaws, dtype=float))
+    out += 2 * math.pi * round((anchor - out[0]) / (2 * math.pi))
+    return out
