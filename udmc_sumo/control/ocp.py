@@ -189,7 +189,7 @@ class UdmcOcp:
         lay.add("line_cr", n, nl)  # 1 where the line is crossable (F_CR)
         lay.add("veh", k, n * 3)  # predicted x, y, yaw per step
         lay.add("veh_shape", k, 4)  # mask, r_a, r_b, inflate
-        lay.add("lead", n, 2)  # predicted leader position per step
+        lay.add("lead", n, 2)  # predicted position of the leader's rear bumper per step
         lay.add("lead_info", 3)  # mask, leader world-frame velocity vx, vy
         lay.add("ped", q, n * 2)  # predicted x, y per step
         lay.add("ped_shape", q, 2)  # mask, inflate
@@ -223,7 +223,11 @@ class UdmcOcp:
             lx = P["lead"][k, 0] + c.overtake_bias * ca.sin(ref[2])
             ly = P["lead"][k, 1] - c.overtake_bias * ca.cos(ref[2])
             info = P["lead_info"]
-            f_ttc = info[0] * pf.f_ttc(xk, lx, ly, info[1], info[2], cfg)
+            # TTC between bumpers, not centres (``lead`` holds the leader's rear point): with
+            # centre distances a slowly closing car only "alarms" once the bodies overlap.
+            half = 0.5 * self.vehicle.length
+            front = ca.vertcat(px + half * ca.cos(yaw), py + half * ca.sin(yaw), yaw, xk[3])
+            f_ttc = info[0] * pf.f_ttc(front, lx, ly, info[1], info[2], cfg)
         f_pd = 0
         for i in range(c.max_pedestrians):
             f_pd += P["ped_shape"][i, 0] * pf.f_pd(ego, P["ped"][i, 2 * k], P["ped"][i, 2 * k + 1],

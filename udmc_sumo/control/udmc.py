@@ -22,7 +22,7 @@ import numpy as np
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
-from udmc_sumo.maps.route import ReferencePath, lane_lines, reference_horizon
+from udmc_sumo.maps.route import ReferencePath, lane_lines, reference_horizon, speed_profile
 from udmc_sumo.observation import Agent, LightState, Observation
 
 if TYPE_CHECKING:
@@ -100,6 +100,12 @@ class UDMCDriver:
                                  dt=self.ocp.config.dt)
         ref = ref6[1:, :4].copy()
         ref[:, 2] = _unwrap_near(ref[:, 2], float(ego[2]))
+        # Points ramp from the current speed, but the speed term asks for the desired speed
+        # (target, curve and goal limits): with the ramp's own speeds in the cost, a slow car
+        # is told it is nearly on target and accelerates at a fraction of what it may.
+        _, v_des = speed_profile(self.path, s0, self.context.target_speed,
+                                 self.context.target_speed, n=n, dt=self.ocp.config.dt)
+        ref[:, 3] = np.minimum(v_des[1:], np.maximum(ref[:, 3], v_des[1:]))
         s_steps = np.array([self.path.project(r[:2], s_hint=s0)[0] for r in ref6[1:]])
         lines = lane_lines(self.path, self.context.network, s_steps,
                            slots=self.ocp.config.line_slots)
@@ -207,7 +213,8 @@ class UDMCDriver:
                 predictions[a.id] = m
             lead = self._leader(vehicles, s0)
             if lead is not None:
-                out["lead"] = pred.mean[lead, :, :2]
+                m, half = pred.mean[lead], 0.5 * vehicles[lead].length
+                out["lead"] = m[:, :2] - half * np.c_[np.cos(m[:, 2]), np.sin(m[:, 2])]
                 out["lead_info"] = np.array([1.0, *vehicles[lead].velocity])
         persons = near(obs.persons(), cfg.pedestrian_radius, q)
         if persons:
