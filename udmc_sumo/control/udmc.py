@@ -15,14 +15,14 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
-from udmc_sumo.maps.route import ReferencePath, lane_lines, reference_horizon, speed_profile
+from udmc_sumo.maps.route import LaneLines, ReferencePath, lane_lines, speed_profile
 from udmc_sumo.observation import Agent, LightState, Observation
 
 if TYPE_CHECKING:
@@ -96,19 +96,17 @@ class UDMCDriver:
         ego = obs.ego
         s0, _ = self.path.project(ego[:2], s_hint=self._s)
         self._s = s0
-        ref6 = reference_horizon(self.path, s0, float(ego[3]), self.context.target_speed, n=n,
-                                 dt=self.ocp.config.dt)
-        ref = ref6[1:, :4].copy()
-        ref[:, 2] = _unwrap_near(ref[:, 2], float(ego[2]))
+        dt, target = self.ocp.config.dt, self.context.target_speed
+        s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt)
+        s_steps = s_steps[1:]
+        ref = np.empty((n, 4))
+        ref[:, :2] = self.path.position(s_steps)
+        ref[:, 2] = _unwrap_near(np.asarray(self.path.heading(s_steps)), float(ego[2]))
         # Points ramp from the current speed, but the speed term asks for the desired speed
         # (target, curve and goal limits): with the ramp's own speeds in the cost, a slow car
         # is told it is nearly on target and accelerates at a fraction of what it may.
-        _, v_des = speed_profile(self.path, s0, self.context.target_speed,
-                                 self.context.target_speed, n=n, dt=self.ocp.config.dt)
-        ref[:, 3] = np.minimum(v_des[1:], np.maximum(ref[:, 3], v_des[1:]))
-        s_steps = np.array([self.path.project(r[:2], s_hint=s0)[0] for r in ref6[1:]])
-        lines = lane_lines(self.path, self.context.network, s_steps,
-                           slots=self.ocp.config.line_slots)
+        ref[:, 3] = speed_profile(self.path, s0, target, target, n=n, dt=dt)[1][1:]
+        lines = self._lines(s_steps)
         values, predictions = self._agents(obs, s0)
         values.update(self._light(obs, lines))
         values["x0"] = ego
@@ -120,6 +118,8 @@ class UDMCDriver:
         params = self.ocp.layout.pack(values)
         x_guess, u_guess = self._guess(ego, ref)
         prep_ms = (time.perf_counter() - t0) * 1e3
+        # Kept for shadow solves of other solver configurations on identical inputs (benchmarks).
+        self.last_params, self.last_guess = params, (x_guess, u_guess)
         res = self.ocp.solve(params, x_guess, u_guess, self.v_max, self._lam_g)
         if res.success:
             self._plan_x, self._plan_u, self._lam_g = res.x, res.u, res.lam_g
@@ -136,6 +136,30 @@ class UDMCDriver:
                     "iterations": res.iterations, "solve_ms": res.solve_ms,
                     "prep_ms": prep_ms},
         )
+
+    def _lines(self, s_steps: np.ndarray) -> LaneLines:
+        """Lane lines of the horizon, computed at its first, middle and last point.
+
+        Lines change slowly over the horizon's few metres; in between, offsets are interpolated
+        and kinds taken from the nearer sample (a tenth of the cost of all ten points).
+        """
+        n = len(s_steps)
+        idx = np.unique([0, n // 2, n - 1])
+        few = lane_lines(self.path, self.context.network, s_steps[idx],
+                         slots=self.ocp.config.line_slots)
+        if len(idx) == n:
+            return few
+        k = np.arange(n)
+        nearest = idx[np.abs(k[:, None] - idx[None, :]).argmin(axis=1)]
+        pick = np.searchsorted(idx, nearest)
+        offset = np.empty((n, few.offset.shape[1]))
+        same = np.all(few.kind == few.kind[:1], axis=0) & np.all(few.kind > 0, axis=0)
+        for j in range(offset.shape[1]):
+            offset[:, j] = (np.interp(k, idx, few.offset[:, j]) if same[j]
+                            else few.offset[pick, j])
+        return LaneLines(offset=offset, kind=few.kind[pick], lane_width=few.lane_width[pick],
+                         own_left=few.own_left[pick], own_right=few.own_right[pick],
+                         in_junction=few.in_junction[pick], turn=few.turn[pick])
 
     def _guess(self, ego: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.ocp.config.horizon  # type: ignore[union-attr]
@@ -243,7 +267,7 @@ class UDMCDriver:
                 best = (s, i)
         return None if best is None else best[1]
 
-    def _light(self, obs: Observation, lines: Any) -> dict[str, np.ndarray]:
+    def _light(self, obs: Observation, lines: LaneLines) -> dict[str, np.ndarray]:
         tl = np.zeros(6)
         for light in obs.lights:
             if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
