@@ -56,6 +56,8 @@ class UdmcConfig:
     """Deceleration when braking along the lane [m/s^2]."""
     yellow_decel: float = 3.0
     """Stop for yellow when the stop line can be reached with this deceleration [m/s^2]."""
+    stop_margin: float = 1.0
+    """The reference stops the ego's front this far before a red light's stop line [m]."""
 
 
 class UDMCDriver:
@@ -97,7 +99,9 @@ class UDMCDriver:
         s0, _ = self.path.project(ego[:2], s_hint=self._s)
         self._s = s0
         dt, target = self.ocp.config.dt, self.context.target_speed
-        s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt)
+        tl, stop_s = self._light(obs, s0)
+        s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt,
+                                   stop_s=stop_s)
         s_steps = s_steps[1:]
         ref = np.empty((n, 4))
         ref[:, :2] = self.path.position(s_steps)
@@ -105,10 +109,10 @@ class UDMCDriver:
         # Points ramp from the current speed, but the speed term asks for the desired speed
         # (target, curve and goal limits): with the ramp's own speeds in the cost, a slow car
         # is told it is nearly on target and accelerates at a fraction of what it may.
-        ref[:, 3] = speed_profile(self.path, s0, target, target, n=n, dt=dt)[1][1:]
+        ref[:, 3] = speed_profile(self.path, s0, target, target, n=n, dt=dt, stop_s=stop_s)[1][1:]
         lines = self._lines(s_steps)
         values, predictions = self._agents(obs, s0)
-        values.update(self._light(obs, lines))
+        values["tl"] = tl
         values["x0"] = ego
         values["u_prev"] = self._u_prev
         values["ref"] = ref
@@ -267,8 +271,16 @@ class UDMCDriver:
                 best = (s, i)
         return None if best is None else best[1]
 
-    def _light(self, obs: Observation, lines: LaneLines) -> dict[str, np.ndarray]:
+    def _light(self, obs: Observation, s0: float) -> tuple[np.ndarray, float | None]:
+        """The TL field's parameters and, when the ego must stop, the path position to stop at.
+
+        The field (c_TL = 1) is on for a red light, and for a yellow one the ego can still stop
+        for comfortably. Unlike the paper, the reference also stops at the line: with a 0.5 s
+        horizon the field alone is felt only metres before the line and forces hard braking.
+        """
         tl = np.zeros(6)
+        tl[1:3] = obs.ego[:2] + 1e3  # parked far away: the masked field stays well scaled
+        tl[4:6] = (1.75, -1.75)
         for light in obs.lights:
             if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
                 continue
@@ -278,11 +290,13 @@ class UDMCDriver:
             if light.state is LightState.YELLOW and v**2 > 2 * self.config.yellow_decel * \
                     light.distance:
                 break  # too close to stop comfortably: yellow lets us pass
-            half = 0.5 * float(lines.lane_width[0])
+            half = 0.5 * float(self.path.lane_at(s0).width)
             tl = np.array([1.0, *light.stop_line, half, -half])
-            break
-        return {"tl": tl}
-
+            s_line, _ = self.path.project(light.stop_line[:2], s_hint=s0,
+                                          window=light.distance + 20.0)
+            margin = 0.5 * self.context.vehicle.length + self.config.stop_margin
+            return tl, max(s_line - margin, s0)
+        return tl, None
 
 def _unwrap_near(yaws: np.ndarray, anchor: float) -> np.ndarray:
     """Headings made continuous and within pi of ``anchor`` (the ego's yaw)."""

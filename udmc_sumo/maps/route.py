@@ -785,22 +785,23 @@ _AT_GOAL = 0.01
 
 
 def speed_profile(path: ReferencePath, s0: float, v0: float, target_speed: float, n: int = 10,
-                  dt: float = 0.05, config: HorizonConfig | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                  dt: float = 0.05, config: HorizonConfig | None = None,
+                  stop_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Path positions [m] and speeds [m/s] of the ``n + 1`` horizon points, the first at ``s0``.
 
     The speed ramps from ``v0`` towards ``target_speed`` by at most ``a_max * dt`` a step, never
     exceeds the curve limit sqrt(a_lat_max / |kappa|) nor the speed from which the car can still
     stop at the goal with ``d_max`` (a backward pass over the path samples makes these limits
     reachable with ``d_max``), and drops by at most ``d_max * dt`` a step. Positions follow the
-    speeds (trapezoidal), clipped at the goal.
+    speeds (trapezoidal), clipped at the goal. ``stop_s`` [m] stops it there instead, if earlier.
     """
     cfg = config or HorizonConfig()
     if n < 1 or dt <= 0 or target_speed < 0 or not math.isfinite(v0 + target_speed + s0):
         raise ValueError(f"speed_profile needs n >= 1, dt > 0, target_speed >= 0 and finite "
                          f"s0, v0 (got n={n}, dt={dt}, target_speed={target_speed}, s0={s0}, "
                          f"v0={v0})")
-    end = path.end_s
+    # A stop before the goal (a red light's stop line) ends the profile the same way the goal does.
+    end = path.end_s if stop_s is None else min(path.end_s, max(float(stop_s), 0.0))
     s0 = min(max(float(s0), 0.0), end)
     v0 = max(float(v0), 0.0)
     v_top = max(v0, target_speed)
