@@ -22,7 +22,13 @@ import numpy as np
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
-from udmc_sumo.maps.route import LaneLines, ReferencePath, lane_lines, speed_profile
+from udmc_sumo.maps.route import (
+    HorizonConfig,
+    LaneLines,
+    ReferencePath,
+    lane_lines,
+    speed_profile,
+)
 from udmc_sumo.observation import Agent, LightState, Observation
 
 if TYPE_CHECKING:
@@ -38,6 +44,9 @@ class UdmcConfig:
     """Options of the UDMC Driver around its OCP."""
 
     ocp: OcpConfig = field(default_factory=OcpConfig)
+    horizon: HorizonConfig = field(default_factory=lambda: HorizonConfig(d_max=2.0))
+    """Reference speed profile; stops (goal, red light) are planned at 2 m/s^2, so that the
+    OCP, which follows the reference with some lag, never has to brake hard at the end."""
     predictor: str = "cv"
     """Motion predictor of surrounding agents: ``igpr``, ``cv``, ``ctrv`` or ``none``."""
     uncertainty_aware: bool = False
@@ -100,8 +109,9 @@ class UDMCDriver:
         self._s = s0
         dt, target = self.ocp.config.dt, self.context.target_speed
         tl, stop_s = self._light(obs, s0)
+        hz = self.config.horizon
         s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt,
-                                   stop_s=stop_s)
+                                   config=hz, stop_s=stop_s)
         s_steps = s_steps[1:]
         ref = np.empty((n, 4))
         ref[:, :2] = self.path.position(s_steps)
@@ -109,7 +119,12 @@ class UDMCDriver:
         # Points ramp from the current speed, but the speed term asks for the desired speed
         # (target, curve and goal limits): with the ramp's own speeds in the cost, a slow car
         # is told it is nearly on target and accelerates at a fraction of what it may.
-        ref[:, 3] = speed_profile(self.path, s0, target, target, n=n, dt=dt, stop_s=stop_s)[1][1:]
+        end = self.path.end_s if stop_s is None else min(stop_s, self.path.end_s)
+        kappa = np.abs(np.asarray(self.path.curvature(s_steps)))
+        with np.errstate(divide="ignore"):
+            ref[:, 3] = np.minimum.reduce([
+                np.full(n, target), np.sqrt(hz.a_lat_max / kappa),
+                np.sqrt(2.0 * hz.d_max * np.maximum(end - s_steps, 0.0))])
         lines = self._lines(s_steps)
         values, predictions = self._agents(obs, s0)
         values["tl"] = tl
@@ -227,7 +242,8 @@ class UDMCDriver:
             d = [(math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]), a) for a in agents]
             return [a for dist, a in sorted(d, key=lambda t: t[0]) if dist <= radius][:slots]
 
-        vehicles = near(obs.vehicles(), cfg.vehicle_radius, k)
+        vehicles = near(tuple(a for a in obs.vehicles() if not self._is_follower(a, ego, s0)),
+                        cfg.vehicle_radius, k)
         if vehicles:
             pred = self.predictors["vehicle"].predict(np.stack([a.history for a in vehicles]),
                                                       dt=c.dt, horizon=n)
@@ -254,6 +270,20 @@ class UDMCDriver:
                 out["ped_shape"][i] = (1.0, infl)
                 predictions[a.id] = pred.mean[i]
         return out, predictions
+
+    def _is_follower(self, agent: Agent, ego: np.ndarray, s0: float) -> bool:
+        """A vehicle behind the ego in the ego's own lane, going the same way.
+
+        Its field would push the ego forward (into a red light, onto its leader); keeping the
+        distance is the follower's job. Vehicles behind in other lanes stay: they matter for
+        lane changes.
+        """
+        dx, dy = agent.pose[0] - ego[0], agent.pose[1] - ego[1]
+        c, s = math.cos(ego[2]), math.sin(ego[2])
+        behind, lateral = dx * c + dy * s, -dx * s + dy * c
+        same_way = math.cos(agent.pose[2] - ego[2]) > math.cos(math.radians(45))
+        half = 0.5 * float(self.path.lane_at(s0).width)
+        return behind < 0.0 and abs(lateral) < half and same_way
 
     def _leader(self, vehicles: list[Agent], s0: float) -> int | None:
         """Index of the nearest vehicle ahead on the path, moving the same way."""
