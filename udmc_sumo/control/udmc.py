@@ -55,6 +55,13 @@ class UdmcConfig:
     """Vehicles farther than this from the ego are ignored [m]."""
     pedestrian_radius: float = 30.0
     """[m]"""
+    yield_corridor: float = 1.5
+    """A pedestrian within this distance of the ego's lane (beside the lane's half width), or
+    predicted there within ``yield_time``, makes the ego stop before it [m]."""
+    yield_time: float = 2.0
+    """How far ahead a pedestrian's walk is extrapolated for yielding [s]."""
+    yield_gap: float = 2.0
+    """Distance kept between the ego's front and the pedestrian's crossing point [m]."""
     leader_range: float = 60.0
     """Look this far ahead along the path for a leader [m]."""
     speed_margin: float = 1.05
@@ -109,6 +116,9 @@ class UDMCDriver:
         self._s = s0
         dt, target = self.ocp.config.dt, self.context.target_speed
         tl, stop_s = self._light(obs, s0)
+        if stop_s is None:
+            # A pedestrian in the ego's way is a red light for it: same field, same stop.
+            tl, stop_s = self._yield_to_pedestrians(obs, s0, tl)
         hz = self.config.horizon
         s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt,
                                    config=hz, stop_s=stop_s)
@@ -270,6 +280,38 @@ class UDMCDriver:
                 out["ped_shape"][i] = (1.0, infl)
                 predictions[a.id] = pred.mean[i]
         return out, predictions
+
+    def _yield_to_pedestrians(self, obs: Observation, s0: float, tl: np.ndarray
+                              ) -> tuple[np.ndarray, float | None]:
+        """Stop position before the nearest pedestrian who is, or will soon be, on the path.
+
+        Not in the paper, where F_PD alone (felt 0.5 s ahead) made the ego swerve round people
+        on a crosswalk at speed. Here a pedestrian whose position, or straight-line walk over
+        ``yield_time``, comes within the lane plus ``yield_corridor`` of the path ahead turns on
+        the TL field at a virtual stop line before them, and the reference stops there.
+        """
+        cfg = self.config
+        half = 0.5 * float(self.path.lane_at(s0).width) + cfg.yield_corridor
+        ego = obs.ego
+        best: float | None = None
+        for a in obs.persons():
+            if math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]) > cfg.pedestrian_radius:
+                continue
+            for t in (0.0, 0.5 * cfg.yield_time, cfg.yield_time):
+                xy = a.pose[:2] + t * a.velocity
+                sp, dp = self.path.project(xy, s_hint=s0, window=cfg.pedestrian_radius)
+                if abs(dp) < half and sp > s0 and (best is None or sp < best):
+                    best = sp
+        if best is None:
+            return tl, None
+        front = 0.5 * self.context.vehicle.length
+        line_s = best - cfg.yield_gap
+        if line_s - front <= s0:
+            return tl, None  # too late to stop before them: F_PD must keep the distance
+        x, y = self.path.position(line_s)
+        w = 0.5 * float(self.path.lane_at(s0).width)
+        tl = np.array([1.0, x, y, float(self.path.heading(line_s)), w, -w])
+        return tl, line_s - front - cfg.stop_margin
 
     def _is_follower(self, agent: Agent, ego: np.ndarray, s0: float) -> bool:
         """A vehicle behind the ego in the ego's own lane, going the same way.
