@@ -1,6 +1,7 @@
 """Run scenarios with one driver, each episode in its own process, and print one row each.
 
-    python scripts/run_scenarios.py --driver udmc [--jobs 2] [--out runs/all] [NAME ...]
+    python scripts/run_scenarios.py --driver udmc [--jobs 2] [--out runs/all]
+        [--run-args "--solver fatrop"] [NAME ...]
 
 Prints the wall time of every full run beside its metric row, then the Table III layout of all
 of them (``udmc-sumo table``). Exit code 1 when any episode missed its goal.
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -40,10 +42,10 @@ def main() -> int:
     ap.add_argument("--driver", default="sumo")
     ap.add_argument("--jobs", type=int, default=1, help="episodes in parallel (processes)")
     ap.add_argument("--out", type=Path, default=Path("runs/all"))
-    ap.add_argument("extra", nargs=argparse.REMAINDER, help="after --: passed to 'run'")
+    ap.add_argument("--run-args", default="", help="more options for 'udmc-sumo run'")
     args = ap.parse_args()
     names = args.names or list(builtin_scenarios())
-    extra = [a for a in args.extra if a != "--"]
+    extra = shlex.split(args.run_args)
     print(f"{'scenario':<20} {'wall_s':>7} " + " ".join(f"{k:>14}" for k in KEYS), flush=True)
     failed = 0
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:

@@ -69,7 +69,7 @@ def _parser() -> argparse.ArgumentParser:
     udmc.add_argument("--uncertainty-aware", action="store_true",
                       help="widen agent fields by the predictor's standard deviation")
     udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
-                      help="NLP solver (default: ipopt)")
+                      help="NLP solver (default: fatrop, retried with ipopt on failure)")
     for sp in (run,):
         sp.add_argument("-v", "--verbose", action="store_true", help="debug logging and "
                         "tracebacks")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -27,6 +27,9 @@ from udmc_sumo.control.vehicle_model import VehicleParams, step_casadi
 log = logging.getLogger(__name__)
 
 NX, NU = 6, 2
+NXA = NX + NU
+"""The NLP's stage state: the vehicle state plus the previous input, so the input-rate limit is
+a constraint of one stage (``u_k - x~_k[6:]``), which structure-exploiting solvers require."""
 TERMS = ("F_NR", "F_CR", "F_V", "F_TTC", "F_PD", "F_TL")
 _IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -87,8 +90,12 @@ class OcpConfig:
     """Acceleration change per step [m/s^2] (18 m/s^3 at 20 Hz)."""
     ddelta_max: float = 0.2
     """Steering change per step [rad]."""
-    solver: str = "ipopt"
-    """``ipopt`` or ``fatrop``."""
+    solver: str = "fatrop"
+    """``fatrop`` (structure-exploiting interior point, the default: about twice as fast as
+    IPOPT here) or ``ipopt`` (the paper's solver)."""
+    ipopt_retry: bool = True
+    """With fatrop: solve again with IPOPT (same guess) when fatrop fails; only a failure of
+    both counts. Fatrop is about twice as fast but fails more often in crowded scenes."""
     max_iter: int = 30
     """Iteration limit (the authors used 30 with IPOPT)."""
     tol: float = 1e-6
@@ -241,7 +248,7 @@ class UdmcOcp:
         c, n = self.config, self.config.horizon
         p = ca.SX.sym("p", self.layout.size)
         P = {name: self.layout.symbol(p, name) for name in self.layout.blocks}
-        xs = [ca.SX.sym(f"x{k}", NX) for k in range(n + 1)]
+        xs = [ca.SX.sym(f"x{k}", NXA) for k in range(n + 1)]
         us = [ca.SX.sym(f"u{k}", NU) for k in range(n)]
         w: list[ca.SX] = []
         for k in range(n):
@@ -251,15 +258,15 @@ class UdmcOcp:
         self._g_eq: list[bool] = []
         cost = 0
         terms_total = [0] * len(TERMS)
-        u_prev = P["u_prev"]
         for k in range(n):
-            # Dynamics gap of stage k, then the input-rate rows (fatrop wants them stage-wise).
-            g.append(xs[k + 1] - step_casadi(xs[k], us[k], self.vehicle, c.dt))
-            self._g_eq += [True] * NX
-            g.append(us[k] - (u_prev if k == 0 else us[k - 1]))
+            # Stage k: the dynamics gap (the carried input included), then the input rate.
+            nxt = ca.vertcat(step_casadi(xs[k][:NX], us[k], self.vehicle, c.dt), us[k])
+            g.append(xs[k + 1] - nxt)
+            self._g_eq += [True] * NXA
+            du = us[k] - xs[k][NX:]
+            g.append(du)
             self._g_eq += [False] * NU
-            du = us[k] - (u_prev if k == 0 else us[k - 1])
-            x1, ref = xs[k + 1], P["ref"][k, :]
+            x1, ref = xs[k + 1][:NX], P["ref"][k, :]
             ex, ey = x1[0] - ref[0], x1[1] - ref[1]
             cr, sr = ca.cos(ref[2]), ca.sin(ref[2])
             e_lon, e_lat = cr * ex + sr * ey, -sr * ex + cr * ey
@@ -273,25 +280,30 @@ class UdmcOcp:
             for i, t in enumerate(stage):
                 terms_total[i] += t
             cost += sum(stage)
-        self.nw = (n + 1) * NX + n * NU
+        self.nw = (n + 1) * NXA + n * NU
         wv, gv = ca.vertcat(*w), ca.vertcat(*g)
         self.ng = gv.shape[0]
         nlp = {"x": wv, "p": p, "f": cost, "g": gv}
         self._solver = ca.nlpsol("udmc", c.solver, nlp, self._solver_options())
+        self._retry = None
+        if c.solver == "fatrop" and c.ipopt_retry:
+            self._retry = ca.nlpsol("udmc_retry", "ipopt", nlp,
+                                    self._solver_options(replace(c, solver="ipopt")))
         self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*terms_total)])
         # Index helpers into the stage-ordered decision vector.
-        stride = NX + NU
+        stride = NXA + NU
         self._ix = np.array([[k * stride + i for i in range(NX)] for k in range(n + 1)])
-        self._iu = np.array([[k * stride + NX + i for i in range(NU)] for k in range(n)])
+        self._ia = np.array([[k * stride + NX + i for i in range(NU)] for k in range(n + 1)])
+        self._iu = np.array([[k * stride + NXA + i for i in range(NU)] for k in range(n)])
         self._lbg = np.zeros(self.ng)
         self._ubg = np.zeros(self.ng)
         for k in range(n):
-            r0 = k * (NX + NU) + NX
+            r0 = k * (NXA + NU) + NXA
             self._lbg[r0:r0 + NU] = [-c.da_max, -c.ddelta_max]
             self._ubg[r0:r0 + NU] = [c.da_max, c.ddelta_max]
 
-    def _solver_options(self) -> dict[str, Any]:
-        c = self.config
+    def _solver_options(self, config: OcpConfig | None = None) -> dict[str, Any]:
+        c = config or self.config
         common: dict[str, Any] = {"print_time": False, "error_on_fail": False}
         if c.solver == "fatrop":
             return {**common, "structure_detection": "auto", "equality": self._g_eq,
@@ -299,15 +311,13 @@ class UdmcOcp:
                                "mu_init": 1e-1}}
         if c.paper_solver_options:
             ipopt = {"max_iter": c.max_iter, "print_level": 0, "acceptable_tol": 1e-8,
-                     "acceptable_obj_change_tol": 1e-6}
+                     "acceptable_obj_change_tol": 1e-6, "sb": "yes"}
         else:
             ipopt = {"max_iter": c.max_iter, "print_level": 0, "tol": c.tol,
                      "acceptable_tol": 1e-4, "acceptable_iter": 3,
                      "warm_start_init_point": "yes", "mu_init": 1e-2,
                      "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
                      "sb": "yes"}
-        if not c.paper_solver_options:
-            ipopt["sb"] = "yes"
         return {**common, "ipopt": ipopt}
 
     def neutral_values(self, x0: np.ndarray) -> dict[str, np.ndarray]:
@@ -335,10 +345,12 @@ class UdmcOcp:
         }
 
     # -- solving ------------------------------------------------------------------------------
-    def bounds(self, x0: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, x0: np.ndarray, v_max: float,
+               u_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         lbx, ubx = np.full(self.nw, -np.inf), np.full(self.nw, np.inf)
         lbx[self._ix[0]] = ubx[self._ix[0]] = x0
+        lbx[self._ia[0]] = ubx[self._ia[0]] = np.zeros(NU) if u_prev is None else u_prev
         lbx[self._ix[1:, 3]], ubx[self._ix[1:, 3]] = 0.0, v_max
         lbx[self._iu[:, 0]], ubx[self._iu[:, 0]] = c.a_min, c.a_max
         lbx[self._iu[:, 1]], ubx[self._iu[:, 1]] = -c.delta_max, c.delta_max
@@ -348,32 +360,43 @@ class UdmcOcp:
               v_max: float, lam_g: np.ndarray | None = None) -> OcpResult:
         """Solve from the initial state ``params['x0']`` with the given initial guess."""
         x0 = params[self.layout.blocks["x0"][0]]
+        u_prev = params[self.layout.blocks["u_prev"][0]]
         w0 = np.zeros(self.nw)
         w0[self._ix] = x_guess
         w0[self._iu] = u_guess
+        w0[self._ia] = np.vstack([u_prev[None, :], u_guess])
         w0[self._ix[0]] = x0
-        lbx, ubx = self.bounds(x0, v_max)
+        lbx, ubx = self.bounds(x0, v_max, u_prev)
         w0 = np.clip(w0, lbx, ubx)
         args: dict[str, Any] = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx,
                                 "lbg": self._lbg, "ubg": self._ubg}
         if lam_g is not None and self.config.solver == "ipopt":
             args["lam_g0"] = lam_g
         t0 = time.perf_counter()
-        sol = self._solver(**args)
+        sol, success, status, iters = self._run(self._solver, args)
+        if not success and self._retry is not None:
+            sol, success, retry_status, more = self._run(self._retry, args)
+            status, iters = f"fatrop: {status}; ipopt: {retry_status}", iters + more
         solve_ms = (time.perf_counter() - t0) * 1e3
-        stats = self._solver.stats()
-        status = str(stats.get("return_status", stats.get("success", "")))
-        success = bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
         w = np.asarray(sol["x"]).ravel()
-        if not np.all(np.isfinite(w)):
-            success, status = False, f"{status} (non-finite solution)"
         terms = np.asarray(self._terms(w, params)).ravel()
         return OcpResult(
             u=w[self._iu], x=w[self._ix], success=success, status=status,
-            iterations=int(stats.get("iter_count", 0)), solve_ms=solve_ms,
+            iterations=iters, solve_ms=solve_ms,
             cost=float(sol["f"]), terms={t: float(v) for t, v in zip(TERMS, terms, strict=True)},
             lam_g=np.asarray(sol["lam_g"]).ravel(),
         )
+
+
+    @staticmethod
+    def _run(solver: ca.Function, args: dict[str, Any]) -> tuple[dict, bool, str, int]:
+        sol = solver(**args)
+        stats = solver.stats()
+        status = str(stats.get("return_status", stats.get("success", "")))
+        success = bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
+        if not np.all(np.isfinite(np.asarray(sol["x"]))):
+            success, status = False, f"{status} (non-finite solution)"
+        return sol, success, status, int(stats.get("iter_count", 0))
 
 
 def shift_guess(x: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
