@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -73,3 +74,14 @@ def test_gui_without_display_says_why(tmp_path: Path) -> None:
                          timeout=120)
     assert out.returncode == 1
     assert "no display" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None,
+                    reason="xvfb-run not installed (Debian package xvfb): no virtual display")
+def test_gui_runs_the_same_episode_through_sumo_gui(tmp_path: Path) -> None:
+    out = subprocess.run(["xvfb-run", "-a", sys.executable, "-m", "udmc_sumo", "run", "ml_acc",
+                          "--gui", "--max-time", "2", "--out", str(tmp_path), "-q"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=180)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["end_reason"] == "time_limit", out.stderr
+    assert summary["steps"] == 40

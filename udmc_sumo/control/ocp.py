@@ -284,6 +284,7 @@ class UdmcOcp:
         wv, gv = ca.vertcat(*w), ca.vertcat(*g)
         self.ng = gv.shape[0]
         nlp = {"x": wv, "p": p, "f": cost, "g": gv}
+        self._nlp = nlp
         self._solver = ca.nlpsol("udmc", c.solver, nlp, self._solver_options())
         self._retry = None
         if c.solver == "fatrop" and c.ipopt_retry:
