@@ -1,0 +1,99 @@
+"""UDMC in closed loop in SUMO: its decisions, checked from the per-step log, not internals."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+
+from udmc_sumo.drivers import make_driver
+from udmc_sumo.experiments.episode import run_episode
+from udmc_sumo.scenario import load_scenario
+
+BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict:
+    return {name: run_episode(load_scenario(name), make_driver("udmc")) for name in BUILTIN}
+
+
+def lane_sequence(steps) -> list[str]:
+    return [k for k, _ in itertools.groupby(steps["lane_id"])]
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_reaches_the_goal_without_collision_violation_or_impoliteness(runs, name: str) -> None:
+    s = runs[name].summary
+    assert s["end_reason"] == "goal", s["events"]
+    assert (s["collisions"], s["rule_violations"], s["impolite"]) == (0, 0, 0), s["events"]
+    assert s["solver_failures"] <= 0.01 * s["steps"]
+
+
+def test_ml_acc_overtakes_the_slow_car_and_returns_to_its_lane(runs) -> None:
+    result = runs["ml_acc"]
+    on_main = [lane for lane in lane_sequence(result.steps) if lane.startswith("-1_")]
+    assert on_main[:3] == ["-1_0", "-1_1", "-1_0"], on_main
+    # Stuck behind slow_right_1 (25 km/h) the 442 m route would take over 60 s.
+    assert result.summary["travel_time_s"] < 57.0
+
+
+def test_sig_inter_turns_left_from_its_turning_lane(runs) -> None:
+    lanes = lane_sequence(runs["sig_inter"].steps)
+    # Start in the left-turn lane, through the left-turn connection, onto the west arm.
+    assert lanes[:3] == ["-4#0_1", "-4#1_1", ":100_8_0"], lanes
+    assert all(not lane.startswith("-4#1_0") for lane in lanes)  # never into the other lane
+
+
+def test_sig_inter_stops_smoothly_before_a_red_line(tmp_path: Path) -> None:
+    # The built-in light turns green before the ego reaches it; hold red longer.
+    text = load_scenario("sig_inter").source.read_text()
+    long_red = tmp_path / "long_red.toml"
+    long_red.write_text(text.replace('["red", 4.5]', '["red", 14]'))
+    result = run_episode(load_scenario(long_red), make_driver("udmc"), max_time=14.0)
+    steps = result.steps
+    assert result.summary["rule_violations"] == 0
+    assert steps["tls_distance_m"].min() > 0.0  # front never past the stop line
+    stopped = steps[(steps["vx"] < 0.05) & (steps["t"] > 2.0)]  # not the standing start
+    assert not stopped.empty and stopped["tls_distance_m"].max() < 6.0  # stops near the line
+    assert steps["a_cmd"].min() > -5.5  # braking, not an emergency stop
+
+
+def test_mix_t_u_gives_the_pedestrians_room(runs) -> None:
+    steps = runs["mix_t_u"].steps
+    assert steps["n_persons"].max() >= 1  # they were there
+    assert steps["clearance_person_m"].min() > 2.0
+
+
+def test_fallback_serves_the_old_plan_then_brakes_when_the_solver_fails() -> None:
+    from dataclasses import replace
+
+    import casadi as ca
+    import numpy as np
+
+    from udmc_sumo.control.udmc import UDMCDriver
+
+    class Failing(UDMCDriver):
+        """Solves normally for 3 s, then every solve fails (IPOPT limited to one iteration)."""
+
+        def step(self, obs):
+            if obs.time >= 3.0 and not getattr(self, "broken", False):
+                ocp = self.ocp
+                opts = ocp._solver_options(replace(ocp.config, solver="ipopt", max_iter=1))
+                ocp._solver = ca.nlpsol("broken", "ipopt", ocp._nlp, opts)
+                ocp._retry = None
+                self.broken = True
+            return super().step(obs)
+
+    driver = Failing()
+    result = run_episode(load_scenario("ml_acc"), driver, max_time=7.0)
+    steps = result.steps
+    failed = steps[steps["t"] >= 3.0]
+    assert not failed["solver_success"].any()
+    assert result.summary["solver_failures"] == len(failed)
+    # First the shifted previous plan (smooth), then firm braking along the lane.
+    braking = failed[failed["t"] >= 3.0 + 0.05 * (driver.config.max_fallback_steps + 1)]
+    assert np.allclose(braking["a_cmd"][braking["vx"] > 0.2], -driver.config.fallback_decel)
+    assert steps["vx"].iloc[-1] < steps["vx"][steps["t"] < 3.0].iloc[-1]
+    assert result.summary["collisions"] == 0 and result.summary["rule_violations"] == 0

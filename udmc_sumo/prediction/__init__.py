@@ -1,0 +1,62 @@
+"""Motion prediction of surrounding vehicles and pedestrians (the paper's IGPR and yardsticks).
+
+Use ``make_predictor(name, kind)`` and call ``predict`` once per control step with the histories
+of all agents of that kind::
+
+    vehicles = make_predictor("igpr", "vehicle")
+    pred = vehicles.predict(histories_of(obs.vehicles()))   # pred.mean, pred.std: (n, 10, 3)
+
+Names: ``igpr`` (the shipped Gaussian-process models, see ``igpr.py``), ``cv`` (constant
+velocity), ``ctrv`` (constant turn rate and velocity), ``none`` (agents stay where they are).
+"""
+
+from __future__ import annotations
+
+from udmc_sumo.prediction.base import (
+    DEFAULT_DT,
+    DEFAULT_HORIZON,
+    Prediction,
+    PredictionKind,
+    Predictor,
+    histories_of,
+    wrap_angle,
+)
+from udmc_sumo.prediction.kinematic import CTRV, ConstantVelocity, Stationary
+
+PREDICTOR_NAMES = ("igpr", "cv", "ctrv", "none")
+
+
+def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICLE) -> Predictor:
+    """A predictor by name for ``kind`` ``"vehicle"`` or ``"pedestrian"`` (or ``"person"``).
+
+    ``igpr`` loads the model shipped in ``udmc_sumo/prediction/models/`` (once per process).
+    """
+    k = PredictionKind.parse(kind)
+    key = str(name).lower()
+    if key == "cv":
+        return ConstantVelocity(k)
+    if key == "ctrv":
+        return CTRV(k)
+    if key == "none":
+        return Stationary(k)
+    if key == "igpr":
+        from udmc_sumo.prediction.igpr import IGPRPredictor
+
+        return IGPRPredictor.shipped(k)
+    raise ValueError(f"unknown predictor {name!r} (known: {', '.join(PREDICTOR_NAMES)})")
+
+
+__all__ = [
+    "CTRV",
+    "DEFAULT_DT",
+    "DEFAULT_HORIZON",
+    "PREDICTOR_NAMES",
+    "ConstantVelocity",
+    "Prediction",
+    "PredictionKind",
+    "Predictor",
+    "Stationary",
+    "histories_of",
+    "make_predictor",
+    "wrap_angle",
+]
