@@ -57,6 +57,11 @@ class OcpConfig:
     """[m] The leader's TTC field is centred this far to its right, so that a blocked ego
     prefers to pass on the left (right-hand traffic) instead of balancing on the symmetric
     saddle behind it. Not in the paper; 0 switches it off."""
+    wheel_nr_range: float = 0.5
+    """[m] Non-crossable lines also repel the wheels on their side within this distance (a
+    short-range copy of F_NR; 0 switches it off). Not in the paper."""
+    wheel_nr_floor: float = 0.05
+    """[m] Floor of that wheel field (its ``nr_floor``)."""
     q_lon: float = 1.0
     """Longitudinal position error weight [1/m^2] (along the reference heading)."""
     q_lat: float = 2.0
@@ -209,6 +214,12 @@ class UdmcOcp:
         px, py, yaw = xk[0], xk[1], xk[2]
         ref = P["ref"][k, :]
         r = pf.lateral_coordinate(px, py, ref[0], ref[1], ref[2])
+        # Lateral offsets of the wheels from the centre, in the reference frame: the centre
+        # alone (the paper) lets a wheel cross a solid line while the car turns.
+        dpsi = yaw - ref[2]
+        sd, cd = ca.sin(dpsi), ca.cos(dpsi)
+        half_w = 0.5 * self.vehicle.width
+        wheel_cfg = replace(cfg, nr_range=c.wheel_nr_range, nr_floor=c.wheel_nr_floor)
         f_nr = f_cr = 0
         for j in range(c.line_slots):
             off = P["line_offset"][k, j]
@@ -216,6 +227,10 @@ class UdmcOcp:
             side = ca.sign(off) + (off == 0)
             f_nr += P["line_nr"][k, j] * pf.f_nr(side * (off - r), cfg)
             f_cr += P["line_cr"][k, j] * pf.f_cr(off - r, cfg)
+            if c.wheel_nr_range > 0:
+                for lon in (self.vehicle.lf, -self.vehicle.lr):
+                    r_wheel = r + lon * sd + side * half_w * cd
+                    f_nr += P["line_nr"][k, j] * pf.f_nr(side * (off - r_wheel), wheel_cfg)
         ego = ca.vertcat(px, py, yaw)
         f_v = 0
         for i in range(c.max_vehicles):
