@@ -98,6 +98,9 @@ class OcpConfig:
     solver: str = "fatrop"
     """``fatrop`` (structure-exploiting interior point, the default: about twice as fast as
     IPOPT here) or ``ipopt`` (the paper's solver)."""
+    fatrop_max_iter: int = 10
+    """Fatrop's iteration limit: it either converges in a few iterations or not at all, so
+    its failures are handed to IPOPT (``max_iter``) early."""
     ipopt_retry: bool = True
     """With fatrop: solve again with IPOPT (same guess) when fatrop fails; only a failure of
     both counts. Fatrop is about twice as fast but fails more often in crowded scenes."""
@@ -323,7 +326,7 @@ class UdmcOcp:
         common: dict[str, Any] = {"print_time": False, "error_on_fail": False}
         if c.solver == "fatrop":
             return {**common, "structure_detection": "auto", "equality": self._g_eq,
-                    "fatrop": {"print_level": 0, "max_iter": c.max_iter, "tol": c.tol,
+                    "fatrop": {"print_level": 0, "max_iter": c.fatrop_max_iter, "tol": c.tol,
                                "mu_init": 1e-1}}
         if c.paper_solver_options:
             ipopt = {"max_iter": c.max_iter, "print_level": 0, "acceptable_tol": 1e-8,
