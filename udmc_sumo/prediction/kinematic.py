@@ -48,13 +48,15 @@ class KinematicStd:
         return np.broadcast_to(one, (n, *one.shape)).copy()
 
 
-# Chosen so that, on the SUMO training windows of moving agents, about 68% of the true positions
-# fall inside CV's 1-sigma band at 0.5 s (scripts/train_predictors.py prints the check).
+# Position terms chosen so that, on the SUMO training windows of moving agents, 68% of CV's
+# per-axis errors at 0.5 s lie inside 1 sigma (vehicles 0.14 m, pedestrians 0.027 m;
+# scripts/train_predictors.py prints the check). The error distribution is heavy-tailed, so the
+# 2-sigma band holds fewer than 95%. The yaw terms are round guesses (yaw is not scored).
 DEFAULT_STD: dict[PredictionKind, KinematicStd] = {
-    PredictionKind.VEHICLE: KinematicStd(pos_floor=0.02, accel_std=1.5, yaw_floor=0.005,
-                                         yaw_rate_std=0.15),
-    PredictionKind.PEDESTRIAN: KinematicStd(pos_floor=0.02, accel_std=0.8, yaw_floor=0.01,
-                                            yaw_rate_std=0.5),
+    PredictionKind.VEHICLE: KinematicStd(pos_floor=0.005, accel_std=1.1, yaw_floor=0.002,
+                                         yaw_rate_std=0.1),
+    PredictionKind.PEDESTRIAN: KinematicStd(pos_floor=0.003, accel_std=0.22, yaw_floor=0.005,
+                                            yaw_rate_std=0.3),
 }
 
 

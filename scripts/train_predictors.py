@@ -1,0 +1,230 @@
+"""Train the IGPR models shipped in ``udmc_sumo/prediction/models/`` from the SUMO windows.
+
+Reads ``train.npz`` written by ``scripts/collect_prediction_data.py`` (never the test split, never
+the CARLA recording), chooses a modest training set per agent kind by window category (turning,
+accelerating, braking, cruising, standing, jumps), fits one GP per output group (lon, lat, yaw
+deviation from constant velocity) with hyperparameters by marginal likelihood: restarts on a
+subset, then a final optimisation on the whole set from the best of them, picks inducing points
+for the fast variance and writes the model file. It then checks the NumPy inference against
+scikit-learn's own prediction and prints the results.
+
+    python scripts/train_predictors.py                       # both kinds, into the package
+    python scripts/train_predictors.py --val-seeds 3 --out /tmp/m --n 800   # design experiments
+
+With ``--val-seeds`` those training seeds are held out and the model is scored on them against
+CV and CTRV (model selection without touching the test split).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+_ROOT = Path(__file__).resolve().parents[1]
+if str(_ROOT) not in sys.path:
+    sys.path.insert(0, str(_ROOT))
+
+from udmc_sumo.prediction import make_predictor  # noqa: E402
+from udmc_sumo.prediction.base import DEFAULT_DT, DEFAULT_HORIZON, PredictionKind  # noqa: E402
+from udmc_sumo.prediction.data import ade_fde, calibration, split_windows  # noqa: E402
+from udmc_sumo.prediction.features import FeatureConfig, features, targets  # noqa: E402
+from udmc_sumo.prediction.igpr import (  # noqa: E402
+    GROUPS,
+    MODELS_DIR,
+    IGPRPredictor,
+    load_model,
+    save_model,
+)
+from udmc_sumo.prediction.training import (  # noqa: E402
+    CATEGORIES,
+    GPFitConfig,
+    categorise,
+    choose_inducing,
+    fit_group,
+    select_windows,
+    sklearn_reference,
+)
+
+DEFAULT_N = {"vehicle": 1500, "pedestrian": 1200}
+INDUCING_SIZES = (200, 300, 400, 500, 600, 700, 800, 1000)
+
+
+def default_data() -> Path:
+    import os
+
+    root = os.environ.get("UDMC_SUMO_CACHE")
+    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
+    return base / "prediction"
+
+
+def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace) -> dict:
+    code = 0 if kind == "vehicle" else 1
+    sel = data["kind"] == code
+    seeds = data["seed"]
+    val_mask = sel & np.isin(seeds, args.val_seeds) if args.val_seeds else np.zeros_like(sel)
+    pool = np.flatnonzero(sel & ~val_mask)
+    windows = data["windows"][pool]
+    cats = categorise(windows)
+    n = args.n or DEFAULT_N[kind]
+    chosen = select_windows(cats, n, seed=args.seed)
+    W = windows[chosen]
+    counts = {c: int((cats[chosen] == i).sum()) for i, c in enumerate(CATEGORIES)}
+    report_cv_std(kind, data["windows"][pool][~data["stationary"][pool]])
+    print(f"\n== {kind}: {len(chosen)} training windows of {len(pool)} "
+          f"({', '.join(f'{c} {v}' for c, v in counts.items())})", flush=True)
+    cfg = FeatureConfig(centre=args.centre, base=args.base)
+    h, f = split_windows(W)
+    F = features(h, cfg)
+    x_mean, x_scale = F.mean(axis=0), F.std(axis=0)
+    x_scale = np.where(x_scale < 1e-9, 1.0, x_scale)
+    X = (F - x_mean) / x_scale
+    T = targets(h, f, cfg, DEFAULT_DT)
+    rng = np.random.default_rng(args.seed)
+    sub = np.sort(rng.choice(len(X), size=min(args.subset, len(X)), replace=False))
+    fit_cfg = GPFitConfig(linear=args.linear, n_restarts=args.restarts, seed=args.seed,
+                          length_bounds=(args.min_length, 1e4))
+    arrays: dict[str, np.ndarray] = {
+        "kind": np.array(kind), "dt": np.array(DEFAULT_DT), "history_len": np.array(15),
+        "horizon": np.array(DEFAULT_HORIZON), "x_mean": x_mean, "x_scale": x_scale, "X": X,
+        **cfg.to_array()}
+    # Held-out windows of the same pool (not in the training set) to size the inducing sets.
+    rest = np.setdiff1d(np.flatnonzero(~data["stationary"][pool]), chosen)
+    check = rng.choice(rest, size=min(1000, len(rest)), replace=False)
+    Xq = (features(split_windows(windows[check])[0], cfg) - x_mean) / x_scale
+    fits = {}
+    inducing: dict[str, dict] = {}
+    for j, g in enumerate(GROUPS):
+        t0 = time.perf_counter()
+        first = fit_group(X[sub], T[sub, :, j], fit_cfg)
+        final = fit_group(X, T[:, :, j], replace(fit_cfg, n_restarts=0,
+                                                 max_iter=args.final_iter), init=first)
+        choice = choose_inducing(X, final, Xq, sizes=tuple(
+            m for m in INDUCING_SIZES if m <= args.max_inducing), tolerance=args.std_tolerance)
+        idx = choice.indices
+        fits[g] = final
+        print(f"  {g:>3}: lml subset {first.lml:9.1f} (n={len(sub)}, {args.restarts} restarts), "
+              f"full {final.lml:9.1f}; {final.kernel_repr}; {len(idx)} inducing points (std vs "
+              f"exact: median {choice.median_rel:.3f}, 95% {choice.p95_rel:.3f}) "
+              f"[{time.perf_counter() - t0:.0f} s]", flush=True)
+        inducing[g] = {"m": len(idx), "median_rel": choice.median_rel,
+                       "p95_rel": choice.p95_rel}
+        arrays |= {f"{g}_amp2": np.array(final.amp2), f"{g}_length": final.length,
+                   f"{g}_lin_amp2": np.array(final.lin_amp2),
+                   f"{g}_lin_sigma0": np.array(final.lin_sigma0),
+                   f"{g}_noise": np.array(final.noise), f"{g}_jitter": np.array(final.jitter),
+                   f"{g}_alpha": final.alpha, f"{g}_y_mean": final.y_mean,
+                   f"{g}_y_std": final.y_std, f"{g}_inducing": idx}
+    info = {"kind": kind, "n_train": len(X), "categories": counts, "features": cfg.n_features,
+            "feature_config": {k: (v.tolist() if v.ndim else str(v))
+                               for k, v in cfg.to_array().items()},
+            "training_networks": sorted(set(data["network"][pool].tolist())),
+            "training_seeds": sorted({int(s) for s in seeds[pool]}),
+            "kernels": {g: fits[g].kernel_repr for g in GROUPS},
+            "lml": {g: fits[g].lml for g in GROUPS}, "inducing": inducing,
+            "source": "SUMO 1.28 windows from scripts/collect_prediction_data.py"}
+    arrays["info"] = np.array(json.dumps(info))
+    path = save_model(args.out / f"{kind}.npz", arrays)
+    print(f"  wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
+    check_against_sklearn(path, X, fits, data, sel & ~val_mask, args.seed)
+    if args.val_seeds:
+        evaluate(kind, path, data, val_mask & ~data["stationary"], "validation (moving)")
+    return info
+
+
+def report_cv_std(kind: str, windows: np.ndarray) -> None:
+    """How CV's heuristic std (kinematic.DEFAULT_STD) fits the training pool at each step."""
+    h, f = split_windows(windows[::5])
+    p = make_predictor("cv", kind).predict(h)
+    err = np.abs(p.mean[..., :2] - f[..., :2])
+    q68 = np.percentile(err, 68.3, axis=(0, 2))
+    inside = np.mean(err <= p.std[..., :2], axis=(0, 2))
+    print(f"\n{kind} CV heuristic std on {len(h)} training windows (moving), steps 1/5/10: "
+          f"68.3% error quantile {q68[0]:.4f}/{q68[4]:.4f}/{q68[9]:.4f} m, std "
+          f"{p.std[0, 0, 0]:.4f}/{p.std[0, 4, 0]:.4f}/{p.std[0, 9, 0]:.4f} m, inside 1 sigma "
+          f"{inside[0]:.3f}/{inside[4]:.3f}/{inside[9]:.3f}")
+
+
+def check_against_sklearn(path: Path, X: np.ndarray, fits: dict, data: dict, mask: np.ndarray,
+                          seed: int) -> None:
+    """NumPy inference == sklearn's mean; DTC std vs sklearn's exact std."""
+    model = load_model(path)
+    rng = np.random.default_rng(seed + 1)
+    idx = rng.choice(np.flatnonzero(mask), size=min(500, int(mask.sum())), replace=False)
+    h, _ = split_windows(data["windows"][idx])
+    Z = model.inputs(h)
+    mean, std = model.predict_local(Z)
+    for j, g in enumerate(GROUPS):
+        ref_mean, ref_std = sklearn_reference(X, fits[g], Z)
+        dm = np.abs(mean[..., j] - ref_mean).max()
+        rel = np.abs(std[..., j] / ref_std - 1.0)
+        print(f"  check {g:>3}: |mean - sklearn| max {dm:.1e}; DTC std / exact std - 1: "
+              f"median {np.median(rel):.3f}, 95% {np.percentile(rel, 95):.3f}, max "
+              f"{rel.max():.3f}")
+        if dm > 1e-6 * max(1.0, float(np.abs(ref_mean).max())):
+            raise RuntimeError(f"NumPy inference differs from sklearn for {g}: {dm}")
+
+
+def evaluate(kind: str, path: Path, data: dict, mask: np.ndarray, label: str,
+             limit: int = 30000) -> None:
+    idx = np.flatnonzero(mask)
+    if len(idx) > limit:
+        idx = np.random.default_rng(0).choice(idx, size=limit, replace=False)
+    h, f = split_windows(data["windows"][idx])
+    print(f"  {label}: {len(idx)} windows")
+    for name, pred in (("igpr", IGPRPredictor.from_file(path)),
+                       ("cv", make_predictor("cv", kind)), ("ctrv", make_predictor("ctrv", kind))):
+        p = pred.predict(h)
+        ade, fde = ade_fde(p.mean, f)
+        c1, c2 = calibration(p.mean, p.std, f)
+        print(f"    {name:>5}: ADE {ade:.4f} m  FDE {fde:.4f} m  in 1 sigma {c1:.3f}  "
+              f"in 2 sigma {c2:.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=default_data(), help="folder with train.npz")
+    ap.add_argument("--out", type=Path, default=MODELS_DIR, help="where the models go")
+    ap.add_argument("--kinds", nargs="*", default=["vehicle", "pedestrian"],
+                    choices=[k.value for k in PredictionKind])
+    ap.add_argument("--n", type=int, default=0, help="training windows per model "
+                    f"(default {DEFAULT_N})")
+    ap.add_argument("--subset", type=int, default=600, help="windows for the restarts")
+    ap.add_argument("--restarts", type=int, default=5, help="optimiser restarts on the subset")
+    ap.add_argument("--final-iter", type=int, default=150, help="L-BFGS-B iterations, full set")
+    ap.add_argument("--max-inducing", type=int, default=700,
+                    help="most inducing points per group for the std (time grows as m^2)")
+    ap.add_argument("--std-tolerance", type=float, default=0.05,
+                    help="inducing sets grow until 95%% of check stds are this close to exact")
+    ap.add_argument("--centre", default="last", choices=["first", "last"])
+    ap.add_argument("--base", default="cv", choices=["cv", "ctrv", "zero"])
+    ap.add_argument("--linear", action="store_true", help="add a linear kernel part")
+    ap.add_argument("--min-length", type=float, default=GPFitConfig.length_bounds[0],
+                    help="lower bound of the ARD length scales (standardised units)")
+    ap.add_argument("--val-seeds", type=int, nargs="*", default=[],
+                    help="hold these training seeds out and score on them")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    path = args.data / "train.npz"
+    if not path.is_file():
+        print(f"error: {path} not found; run scripts/collect_prediction_data.py first",
+              file=sys.stderr)
+        return 2
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    t0 = time.perf_counter()
+    for kind in args.kinds:
+        train_kind(kind, data, args)
+    print(f"\ndone in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,346 @@
+"""IGPR inference in NumPy from a model file: no scikit-learn object at run time.
+
+A model (one per agent kind) holds, for each output group (``lon``, ``lat``, ``yaw``: the
+deviation of the next 10 agent-frame positions and yaws from the extrapolation, see
+``features.py``), the fitted kernel hyperparameters, the standardised training inputs and the
+vector ``alpha = (K + noise I)^-1 y``. The predictive mean is then one kernel row per agent times
+``alpha``: exactly the GP mean.
+
+The predictive variance of an exact GP costs a solve with the full n x n factor per agent (about
+2.5 ms for 30 agents at n = 1500 here, per group, memory bound). We use the projected-process
+(DTC) variance on ``m`` inducing points instead, a subset of the training inputs chosen by
+pivoted Cholesky when training (Quinonero-Candela & Rasmussen 2005): with the kernel row to the
+inducing points (a column subset of the row the mean needs anyway) it costs one m x m product.
+It equals the exact variance when m = n; ``scripts/train_predictors.py`` sizes m per group (the
+smallest of 200..700 within 5% of the exact std for 95% of held-out windows) and prints the
+deviation. Variances include the fitted white noise, so they describe
+where the true future lies, not only where the mean function does.
+
+File format (``.npz``, ``FORMAT_VERSION``): see ``REQUIRED_KEYS``/``GROUP_KEYS``; ``checksum`` is
+the SHA-256 of every other array (name, dtype, shape, bytes, in name order). ``load_model`` checks
+version, keys, checksum and shapes and raises ``ModelFileError`` with one line that says which.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from udmc_sumo.observation import HISTORY_LEN
+from udmc_sumo.prediction.base import (
+    DEFAULT_DT,
+    DEFAULT_HORIZON,
+    Prediction,
+    PredictionKind,
+    check_histories,
+    check_horizon,
+)
+from udmc_sumo.prediction.features import FeatureConfig, base_trajectory, features, to_world
+
+log = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+"""Bump when the meaning or layout of a model file changes."""
+GROUPS = ("lon", "lat", "yaw")
+"""Output groups, the last axis of a local prediction ``[lon, lat, dyaw]``."""
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+"""Where the shipped models live (inside the package, so a wheel carries them)."""
+
+_LOG_KERNEL_FLOOR = -60.0
+
+REQUIRED_KEYS = ("format_version", "kind", "dt", "history_len", "horizon", "x_mean", "x_scale",
+                 "X", "info", "checksum", "feat_centre", "feat_base", "feat_pos_steps",
+                 "feat_yaw_steps", "feat_vel_steps")
+GROUP_KEYS = ("amp2", "length", "lin_amp2", "lin_sigma0", "noise", "jitter", "alpha", "y_mean",
+              "y_std", "inducing")
+
+
+class ModelFileError(ValueError):
+    """A model file is missing, unreadable or inconsistent (the message says what and where)."""
+
+
+def shipped_model_path(kind: PredictionKind | str) -> Path:
+    return MODELS_DIR / f"{PredictionKind.parse(kind).value}.npz"
+
+
+def checksum(arrays: Mapping[str, np.ndarray]) -> str:
+    """SHA-256 over every array except ``checksum``: name, dtype, shape and bytes."""
+    h = hashlib.sha256()
+    for key in sorted(k for k in arrays if k != "checksum"):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(key.encode())
+        h.update(a.dtype.str.encode())
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save_model(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
+    """Write ``arrays`` plus version and checksum to ``path``; validates by loading it back."""
+    out = {k: np.asarray(v) for k, v in arrays.items()}
+    out["format_version"] = np.array(FORMAT_VERSION, dtype=np.int64)
+    out["checksum"] = np.array(checksum(out))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, **out)
+    tmp.replace(path)
+    load_model(path)
+    return path
+
+
+@dataclass(frozen=True)
+class _Group:
+    """One output group, precomputed for fast queries."""
+
+    Xl: np.ndarray
+    """Training inputs divided by the length scales (n, d)."""
+    Xl_sq: np.ndarray
+    length: np.ndarray
+    amp2: float
+    lin_amp2: float
+    lin_sigma0: float
+    noise_total: float
+    alpha_y: np.ndarray
+    """``alpha * y_std`` (n, horizon): the mean in raw units is ``K alpha_y + y_mean``."""
+    y_mean: np.ndarray
+    y_std: np.ndarray
+    inducing: np.ndarray
+    P: np.ndarray
+    """(m, m) with var_f(x) = k(x, x) - k_m(x)' P k_m(x)."""
+
+
+def _projected_process_matrix(X: np.ndarray, g: Mapping[str, np.ndarray], Xl: np.ndarray,
+                              idx: np.ndarray) -> np.ndarray:
+    """P = Kmm^-1 - s^2 (s^2 Kmm + Kmn Knm)^-1, via Cholesky factors (stable)."""
+    amp2, lin2, s0 = float(g["amp2"]), float(g["lin_amp2"]), float(g["lin_sigma0"])
+    noise = float(g["noise"]) + float(g["jitter"])
+    Zl = Xl[idx]
+    d2 = np.maximum(np.sum(Zl**2, 1)[:, None] + np.sum(Xl**2, 1)[None, :] - 2.0 * Zl @ Xl.T, 0.0)
+    Kmn = amp2 * np.exp(-0.5 * d2) + lin2 * (s0**2 + X[idx] @ X.T)
+    Kmm = Kmn[:, idx]
+    m = len(idx)
+    Lm = sla.cholesky(Kmm + 1e-8 * np.trace(Kmm) / m * np.eye(m), lower=True)
+    A = sla.solve_triangular(Lm, Kmn, lower=True)
+    B = np.eye(m) + A @ A.T / noise
+    inner = np.eye(m) - sla.cho_solve(sla.cho_factor(B, lower=True), np.eye(m))
+    T1 = sla.solve_triangular(Lm, inner, lower=True, trans="T")
+    P = sla.solve_triangular(Lm, T1.T, lower=True, trans="T").T
+    return 0.5 * (P + P.T)
+
+
+class IGPRModel:
+    """A loaded model file, ready for batched queries."""
+
+    def __init__(self, arrays: Mapping[str, np.ndarray], source: str = "<arrays>") -> None:
+        self.source = source
+        self.kind = PredictionKind.parse(str(arrays["kind"]))
+        self.dt = float(arrays["dt"])
+        self.horizon = int(arrays["horizon"])
+        self.features = FeatureConfig.from_arrays(dict(arrays))
+        self.x_mean = np.asarray(arrays["x_mean"], dtype=float)
+        self.x_scale = np.asarray(arrays["x_scale"], dtype=float)
+        self.X = np.asarray(arrays["X"], dtype=float)
+        self.info = str(arrays["info"])
+        self.uses_linear = False
+        groups = []
+        for name in GROUPS:
+            g = {k: np.asarray(arrays[f"{name}_{k}"]) for k in GROUP_KEYS}
+            length = g["length"].astype(float)
+            Xl = self.X / length
+            idx = g["inducing"].astype(np.int64)
+            self.uses_linear |= float(g["lin_amp2"]) > 0
+            groups.append(_Group(
+                Xl=Xl, Xl_sq=np.sum(Xl**2, axis=1), length=length, amp2=float(g["amp2"]),
+                lin_amp2=float(g["lin_amp2"]), lin_sigma0=float(g["lin_sigma0"]),
+                noise_total=float(g["noise"]) + float(g["jitter"]),
+                alpha_y=g["alpha"].astype(float) * g["y_std"].astype(float),
+                y_mean=g["y_mean"].astype(float), y_std=g["y_std"].astype(float),
+                inducing=idx, P=_projected_process_matrix(self.X, g, Xl, idx)))
+        self.groups = tuple(groups)
+        # Batched queries: per group, the training points are reordered so that its inducing
+        # points come first (the kernel row to them is then a slice of the row the mean needs),
+        # and the squared distance is folded into one matrix product:
+        # log(a^2) - |z - x|^2 / 2 = [z, 1, -|z|^2/2] . [x, log(a^2) - |x|^2/2, 1].
+        self._perm = [np.concatenate([g.inducing, np.setdiff1d(np.arange(self.n_train),
+                                                                 g.inducing)])
+                      for g in groups]
+        self._XT = np.stack([np.vstack([g.Xl[p].T, (np.log(g.amp2) - 0.5 * g.Xl_sq[p])[None],
+                                        np.ones((1, self.n_train))])
+                             for g, p in zip(groups, self._perm, strict=True)])
+        self._inv_length = np.stack([1.0 / g.length for g in groups])
+        self._alpha = np.stack([g.alpha_y[p] for g, p in zip(groups, self._perm, strict=True)])
+        self._y_mean = np.stack([g.y_mean for g in groups])
+        self._y_std = np.stack([g.y_std for g in groups])
+        self._amp2 = np.array([g.amp2 for g in groups])
+        self._noise = np.array([g.noise_total for g in groups])
+
+    @property
+    def n_train(self) -> int:
+        return int(self.X.shape[0])
+
+    def inputs(self, h: np.ndarray) -> np.ndarray:
+        """Standardised GP inputs of histories ``h`` (n, 15, 5)."""
+        return (features(h, self.features) - self.x_mean) / self.x_scale
+
+    def predict_local(self, Z: np.ndarray, horizon: int | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std ``(n, horizon, 3)`` of the deviation from the extrapolation for
+        standardised inputs ``Z`` (n, d), agent frame ``[lon, lat, dyaw]``."""
+        k = self.horizon if horizon is None else horizon
+        n = len(Z)
+        Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
+        Zaug = np.concatenate([Zl, np.ones((3, n, 1)),
+                               -0.5 * np.einsum("gij,gij->gi", Zl, Zl)[:, :, None]], axis=2)
+        K = np.matmul(Zaug, self._XT)  # (3, n, N): log of the kernel row
+        # exp underflows slowly (20x) far into the negatives, as for an agent unlike any
+        # training one; below exp(-60) a kernel value is nothing anyway.
+        np.maximum(K, _LOG_KERNEL_FLOOR, out=K)
+        np.exp(K, out=K)
+        mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
+        var_f = np.empty((3, n))
+        for j, g in enumerate(self.groups):
+            Km = K[j, :, :len(g.inducing)]
+            var_f[j] = g.amp2 - np.einsum("ij,ij->i", Km @ g.P, Km)
+        if self.uses_linear:
+            lin = Z @ self.X.T
+            for j, g in enumerate(self.groups):
+                lin_row = g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]])
+                Km = K[j, :, :len(g.inducing)] + lin_row[:, :len(g.inducing)]
+                mean[j] += lin_row @ self._alpha[j, :, :k]
+                kqq = g.amp2 + g.lin_amp2 * (g.lin_sigma0**2 + np.sum(Z**2, axis=1))
+                var_f[j] = kqq - np.einsum("ij,ij->i", Km @ g.P, Km)
+        sd = np.sqrt(np.maximum(var_f, 0.0) + self._noise[:, None])  # (3, n)
+        std = sd[:, :, None] * self._y_std[:, None, :k]
+        return np.moveaxis(mean, 0, -1), np.moveaxis(std, 0, -1)
+
+
+class IGPRPredictor:
+    """The ``igpr`` predictor: batched, mean and std of every predicted state."""
+
+    name = "igpr"
+
+    def __init__(self, model: IGPRModel) -> None:
+        self.model = model
+        self.kind = model.kind
+
+    @classmethod
+    def shipped(cls, kind: PredictionKind | str) -> IGPRPredictor:
+        """The model shipped in the package for ``kind``."""
+        return cls(load_model(shipped_model_path(kind)))
+
+    @classmethod
+    def from_file(cls, path: Path | str) -> IGPRPredictor:
+        return cls(load_model(Path(path)))
+
+    def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
+                horizon: int = DEFAULT_HORIZON) -> Prediction:
+        m = self.model
+        check_horizon(dt, horizon)
+        if abs(dt - m.dt) > 1e-9:
+            raise ValueError(f"the IGPR model was trained for dt = {m.dt:g} s, got {dt:g} s")
+        if horizon > m.horizon:
+            raise ValueError(f"the IGPR model predicts at most {m.horizon} steps, asked for "
+                             f"{horizon}")
+        h = check_histories(histories, exact_len=HISTORY_LEN)
+        if len(h) == 0:
+            empty = np.zeros((0, horizon, 3))
+            return Prediction(mean=empty, std=empty.copy(), dt=dt)
+        res_mean, res_std = m.predict_local(m.inputs(h), horizon)
+        local = res_mean + base_trajectory(h, m.features, m.dt, horizon)
+        mean, std = to_world(h, local, res_std)
+        return Prediction(mean=mean, std=std, dt=dt)
+
+
+# -- loading and checking ---------------------------------------------------------------------
+def _read(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise ModelFileError(f"{path}: model file not found (train one with "
+                             "scripts/train_predictors.py)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
+        raise ModelFileError(f"{path}: not a readable model file ({type(exc).__name__}: "
+                             f"{exc})") from None
+
+
+def validate(arrays: Mapping[str, np.ndarray], source: str) -> None:
+    """Raise ``ModelFileError`` unless ``arrays`` are a complete, intact, consistent model."""
+    if "format_version" not in arrays:
+        raise ModelFileError(f"{source}: missing key 'format_version' (not an IGPR model file?)")
+    version = int(np.asarray(arrays["format_version"]))
+    if version != FORMAT_VERSION:
+        raise ModelFileError(f"{source}: format version {version}, this code reads version "
+                             f"{FORMAT_VERSION} (retrain with scripts/train_predictors.py)")
+    required = [*REQUIRED_KEYS, *(f"{g}_{k}" for g in GROUPS for k in GROUP_KEYS)]
+    missing = [k for k in required if k not in arrays]
+    if missing:
+        raise ModelFileError(f"{source}: missing key '{missing[0]}'"
+                             + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    stored = str(np.asarray(arrays["checksum"]))
+    actual = checksum(arrays)
+    if stored != actual:
+        raise ModelFileError(f"{source}: checksum mismatch (stored {stored[:12]}..., content "
+                             f"{actual[:12]}...): the file is corrupt or was edited")
+    try:
+        cfg = FeatureConfig.from_arrays(dict(arrays))
+        kind = PredictionKind.parse(str(arrays["kind"]))
+    except (ValueError, TypeError) as exc:
+        raise ModelFileError(f"{source}: bad feature settings or kind: {exc}") from None
+    d, horizon = cfg.n_features, int(arrays["horizon"])
+    n = int(np.asarray(arrays["X"]).shape[0]) if np.asarray(arrays["X"]).ndim == 2 else -1
+    expected: dict[str, tuple[int, ...]] = {"X": (n, d), "x_mean": (d,), "x_scale": (d,),
+                                            "dt": (), "horizon": (), "history_len": ()}
+    for g in GROUPS:
+        expected |= {f"{g}_length": (d,), f"{g}_alpha": (n, horizon), f"{g}_y_mean": (horizon,),
+                     f"{g}_y_std": (horizon,), f"{g}_amp2": (), f"{g}_lin_amp2": (),
+                     f"{g}_lin_sigma0": (), f"{g}_noise": (), f"{g}_jitter": ()}
+    for key, shape in expected.items():
+        got = tuple(np.asarray(arrays[key]).shape)
+        if got != shape or n < 1:
+            raise ModelFileError(f"{source}: shape mismatch: '{key}' is {got}, expected {shape} "
+                                 f"(n = {n} training inputs, d = {d} features, horizon "
+                                 f"{horizon})")
+    if int(arrays["history_len"]) != HISTORY_LEN:
+        raise ModelFileError(f"{source}: history_len {int(arrays['history_len'])}, the "
+                             f"observation keeps {HISTORY_LEN}")
+    for g in GROUPS:
+        idx = np.asarray(arrays[f"{g}_inducing"])
+        if (idx.ndim != 1 or len(idx) == 0 or idx.dtype.kind not in "iu" or idx.min() < 0
+                or idx.max() >= n or len(np.unique(idx)) != len(idx)):
+            raise ModelFileError(f"{source}: '{g}_inducing' must index distinct rows of the "
+                                 f"{n} training inputs")
+    numeric = [k for k in arrays if np.asarray(arrays[k]).dtype.kind == "f"]
+    bad = [k for k in numeric if not np.isfinite(np.asarray(arrays[k])).all()]
+    if bad:
+        raise ModelFileError(f"{source}: non-finite values in '{bad[0]}'")
+    log.debug("%s: %s model, %d training inputs", source, kind.value, n)
+
+
+def load_model(path: Path | str) -> IGPRModel:
+    """Read, check and prepare a model file (cached per path and modification time)."""
+    path = Path(path).resolve()
+    try:
+        st = path.stat()
+    except OSError:
+        return _load(path, -1, -1)
+    return _load(path, st.st_mtime_ns, st.st_size)
+
+
+@cache
+def _load(path: Path, _mtime_ns: int, _size: int) -> IGPRModel:
+    arrays = _read(path)
+    validate(arrays, str(path))
+    try:
+        return IGPRModel(arrays, str(path))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ModelFileError(f"{path}: model does not factorise ({exc})") from None
