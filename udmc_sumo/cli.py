@@ -60,7 +60,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     udmc = run.add_argument_group("udmc driver options")
     udmc.add_argument("--predictor", choices=("igpr", "cv", "ctrv", "none"), default=None,
-                      help="motion predictor of surrounding agents (default: cv)")
+                      help="motion predictor of surrounding agents (default: igpr)")
     udmc.add_argument("--no-prediction", action="store_true",
                       help="agents stay where they are (the paper's w/o-prediction ablation)")
     udmc.add_argument("--vehicle-shape", choices=("ellipse", "double-circle"), default=None,

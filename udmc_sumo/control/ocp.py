@@ -306,8 +306,10 @@ class UdmcOcp:
         self._solver = ca.nlpsol("udmc", c.solver, nlp, self._solver_options())
         self._retry = None
         if c.solver == "fatrop" and c.ipopt_retry:
-            self._retry = ca.nlpsol("udmc_retry", "ipopt", nlp,
-                                    self._solver_options(replace(c, solver="ipopt")))
+            # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
+            retry_opts = self._solver_options(replace(c, solver="ipopt"))
+            retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
+            self._retry = ca.nlpsol("udmc_retry", "ipopt", nlp, retry_opts)
         self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*terms_total)])
         # Index helpers into the stage-ordered decision vector.
         stride = NXA + NU

@@ -47,7 +47,7 @@ class UdmcConfig:
     horizon: HorizonConfig = field(default_factory=lambda: HorizonConfig(d_max=2.0))
     """Reference speed profile; stops (goal, red light) are planned at 2 m/s^2, so that the
     OCP, which follows the reference with some lag, never has to brake hard at the end."""
-    predictor: str = "cv"
+    predictor: str = "igpr"
     """Motion predictor of surrounding agents: ``igpr``, ``cv``, ``ctrv`` or ``none``."""
     uncertainty_aware: bool = False
     """Widen vehicle and pedestrian fields by the predictor's standard deviation."""
