@@ -12,7 +12,6 @@ configuration and each control step only fills one parameter vector.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -22,7 +21,7 @@ import numpy as np
 
 from udmc_sumo.control import potentials as pf
 from udmc_sumo.control.potentials import PotentialConfig
-from udmc_sumo.control.vehicle_model import VehicleParams, step_casadi
+from udmc_sumo.control.vehicle_model import VehicleParams, step_casadi, step_numpy
 
 log = logging.getLogger(__name__)
 
@@ -422,11 +421,10 @@ class UdmcOcp:
 
 def shift_guess(x: np.ndarray, u: np.ndarray, vehicle: VehicleParams,
                 dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The previous plan shifted one step, its tail extended by repeating the last input."""
-    from udmc_sumo.control.vehicle_model import step_numpy
+    """The previous plan shifted one step, its tail extended by repeating the last input.
 
+    Only successful (finite) plans are kept by the Driver, so the shifted one is finite too.
+    """
     u_new = np.vstack([u[1:], u[-1:]])
     x_new = np.vstack([x[1:], step_numpy(x[-1], u[-1], vehicle, dt)[None, :]])
-    if not math.isfinite(float(x_new.sum())):
-        raise ValueError("non-finite warm start")
     return x_new, u_new

@@ -115,7 +115,9 @@ class UDMCDriver:
         s0, _ = self.path.project(ego[:2], s_hint=self._s)
         self._s = s0
         dt, target = self.ocp.config.dt, self.context.target_speed
-        tl, stop_s = self._light(obs, s0)
+        # Every optional term starts switched off and well posed; the steps below fill in.
+        values = self.ocp.neutral_values(ego)
+        tl, stop_s = self._light(obs, s0, values["tl"])
         if stop_s is None:
             # A pedestrian in the ego's way is a red light for it: same field, same stop.
             tl, stop_s = self._yield_to_pedestrians(obs, s0, tl)
@@ -136,9 +138,8 @@ class UDMCDriver:
                 np.full(n, target), np.sqrt(hz.a_lat_max / kappa),
                 np.sqrt(2.0 * hz.d_max * np.maximum(end - s_steps, 0.0))])
         lines = self._lines(s_steps)
-        values, predictions = self._agents(obs, s0)
+        predictions = self._agents(obs, s0, values)
         values["tl"] = tl
-        values["x0"] = ego
         values["u_prev"] = self._u_prev
         values["ref"] = ref
         values["line_offset"] = lines.offset
@@ -230,22 +231,12 @@ class UDMCDriver:
                                 self.context.dt)
 
     # -- parameters from the Observation -----------------------------------------------------
-    def _agents(self, obs: Observation, s0: float) -> tuple[dict[str, np.ndarray],
-                                                           dict[str, np.ndarray]]:
+    def _agents(self, obs: Observation, s0: float,
+                out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Fill the vehicle, leader and pedestrian slots of ``out``; returns the predictions."""
         c, cfg = self.ocp.config, self.config  # type: ignore[union-attr]
         n, k, q = c.horizon, c.max_vehicles, c.max_pedestrians
         ego = obs.ego
-        out = {
-            "veh": np.zeros((k, n * 3)), "veh_shape": np.zeros((k, 4)),
-            "lead": np.zeros((n, 2)), "lead_info": np.zeros(3),
-            "ped": np.zeros((q, n * 2)), "ped_shape": np.zeros((q, 2)),
-        }
-        # Park unused slots far away so that their (masked) terms are tiny and well scaled.
-        out["veh"][:, 0::3] = ego[0] + 1e3
-        out["veh"][:, 1::3] = ego[1] + 1e3
-        out["ped"][:, 0::2] = ego[0] + 1e3
-        out["ped"][:, 1::2] = ego[1] + 1e3
-        out["lead"][:] = ego[:2] + 1e3
         predictions: dict[str, np.ndarray] = {}
 
         def near(agents: tuple[Agent, ...], radius: float, slots: int) -> list[Agent]:
@@ -279,7 +270,7 @@ class UDMCDriver:
                 infl = float(np.max(pred.std[i, :, :2])) if cfg.uncertainty_aware else 0.0
                 out["ped_shape"][i] = (1.0, infl)
                 predictions[a.id] = pred.mean[i]
-        return out, predictions
+        return predictions
 
     def _yield_to_pedestrians(self, obs: Observation, s0: float, tl: np.ndarray
                               ) -> tuple[np.ndarray, float | None]:
@@ -343,16 +334,14 @@ class UDMCDriver:
                 best = (s, i)
         return None if best is None else best[1]
 
-    def _light(self, obs: Observation, s0: float) -> tuple[np.ndarray, float | None]:
+    def _light(self, obs: Observation, s0: float, tl: np.ndarray
+               ) -> tuple[np.ndarray, float | None]:
         """The TL field's parameters and, when the ego must stop, the path position to stop at.
 
         The field (c_TL = 1) is on for a red light, and for a yellow one the ego can still stop
         for comfortably. Unlike the paper, the reference also stops at the line: with a 0.5 s
         horizon the field alone is felt only metres before the line and forces hard braking.
         """
-        tl = np.zeros(6)
-        tl[1:3] = obs.ego[:2] + 1e3  # parked far away: the masked field stays well scaled
-        tl[4:6] = (1.75, -1.75)
         for light in obs.lights:
             if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
                 continue
