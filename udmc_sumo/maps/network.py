@@ -50,6 +50,8 @@ from sumolib.net.lane import (
     SUMO_VEHICLE_CLASSES_DEPRECATED,
 )
 
+from udmc_sumo.angles import wrap_angle
+
 log = logging.getLogger(__name__)
 
 VEHICLE_CLASSES: frozenset[str] = frozenset(SUMO_ROAD_MOTOR_CLASSES)
@@ -300,12 +302,6 @@ class StopLine:
     """Driving direction at the stop line [rad]."""
     width: float
     """Width of the incoming lane, i.e. of the stop line."""
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    w = math.remainder(a, 2.0 * math.pi)
-    return math.pi if w == -math.pi else w
 
 
 # ------------------------------------------------------------------------------------------

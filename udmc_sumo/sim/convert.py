@@ -8,13 +8,10 @@ from __future__ import annotations
 
 import math
 
+from udmc_sumo.angles import wrap_angle
 
-def wrap_angle(a: float) -> float:
-    """Wrap to (-pi, pi]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
+__all__ = ["centre_from_front", "front_from_centre", "sumo_from_yaw", "wrap_angle",
+           "yaw_from_sumo"]
 
 
 def yaw_from_sumo(angle_deg: float) -> float:
