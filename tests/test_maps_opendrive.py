@@ -18,6 +18,7 @@ from udmc_sumo.maps.opendrive import (
     crossing_allowed,
     default_cache_dir,
     repair_road_links,
+    trim_overshoots,
 )
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
@@ -210,6 +211,61 @@ def test_one_sided_road_link_is_made_mutual() -> None:
     pred3 = roads["3"].find("link/predecessor")
     assert pred3 is not None and pred3.get("elementType") == "junction"
     assert len(changes) == 1
+
+
+# -- overshooting lane ends --------------------------------------------------------------------
+# Edge A's lanes run straight on to x = 30, 10 m past the start of B (x = 20, 1 m to the left),
+# and the junction lanes come back: the netconvert artefact of Town03's road 66. Edge C ends
+# where D begins (a normal link): left alone.
+_OVERSHOOT = """<net>
+  <edge id="A" from="n0" to="n1">
+    <lane id="A_0" index="0" length="30.00" width="3.2" shape="0.00,0.00 10.00,0.00 30.00,0.00"/>
+    <lane id="A_1" index="1" length="30.00" width="3.2" shape="0.00,3.20 10.00,3.20 30.00,3.20"/>
+  </edge>
+  <edge id=":n1_0" function="internal">
+    <lane id=":n1_0_0" index="0" length="10.00" shape="30.00,0.00 20.00,1.00"/>
+    <lane id=":n1_0_1" index="1" length="10.00" shape="30.00,3.20 20.00,4.20"/>
+  </edge>
+  <edge id="B" from="n1" to="n2">
+    <lane id="B_0" index="0" length="20.00" shape="20.00,1.00 40.00,3.00"/>
+    <lane id="B_1" index="1" length="20.00" shape="20.00,4.20 40.00,6.20"/>
+  </edge>
+  <edge id="C" from="n3" to="n4">
+    <lane id="C_0" index="0" length="10.00" shape="0.00,50.00 10.00,50.00"/>
+  </edge>
+  <edge id=":n4_0" function="internal">
+    <lane id=":n4_0_0" index="0" length="1.00" shape="10.00,50.00 11.00,50.00"/>
+  </edge>
+  <edge id="D" from="n4" to="n5">
+    <lane id="D_0" index="0" length="10.00" shape="11.00,50.00 21.00,50.00"/>
+  </edge>
+  <connection from="A" to="B" fromLane="0" toLane="0" via=":n1_0_0"/>
+  <connection from="A" to="B" fromLane="1" toLane="1" via=":n1_0_1"/>
+  <connection from="C" to="D" fromLane="0" toLane="0" via=":n4_0_0"/>
+</net>"""
+
+
+def _shape(lane: ET.Element) -> list[tuple[float, float]]:
+    return [tuple(float(v) for v in p.split(",")) for p in lane.get("shape", "").split()]
+
+
+def test_overshooting_lane_ends_are_trimmed() -> None:
+    net = ET.fromstring(_OVERSHOOT)
+    lanes = {ln.get("id", ""): ln for ln in net.iter("lane")}
+    assert trim_overshoots(net, lanes) == 2
+    a0, via0 = _shape(lanes["A_0"]), _shape(lanes[":n1_0_0"])
+    # Cut at the vertex before the overshoot, then straight to 0.1 m short of B's start ...
+    assert a0[:2] == [(0.0, 0.0), (10.0, 0.0)]
+    assert a0[-1] == pytest.approx((19.9, 0.99), abs=0.01)
+    # ... and the link goes forwards, from there to B's start.
+    assert via0 == [pytest.approx(a0[-1]), (20.0, 1.0)]
+    assert float(lanes[":n1_0_0"].get("length", "")) == pytest.approx(0.1)
+    # Both lanes of A keep one length, the mean of their new shapes (about 19.9 m).
+    assert lanes["A_0"].get("length") == lanes["A_1"].get("length")
+    assert float(lanes["A_0"].get("length", "")) == pytest.approx(19.95, abs=0.05)
+    # A link that goes on forwards is no overshoot.
+    assert _shape(lanes["C_0"]) == [(0.0, 50.0), (10.0, 50.0)]
+    assert lanes["C_0"].get("length") == "10.00"
 
 
 # -- SUMO itself honours the permissions -----------------------------------------------------------

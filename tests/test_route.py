@@ -341,7 +341,7 @@ def test_lane_lines_ml_acc_right_lane(nets: dict[str, RoadNetwork]) -> None:
     assert lines.lane_width == pytest.approx([3.5] * 3)
     assert lines.own_left == pytest.approx([1.75] * 3) and lines.own_right == pytest.approx(
         [-1.75] * 3)
-    assert not lines.in_junction.any() and not lines.turn.any()
+    assert not lines.virtual.any() and not lines.turn.any()
     # Fewer slots keep the lines nearest the path.
     assert lane_lines(path, net, [100.0], slots=2).offset[0] == pytest.approx([1.75, -1.75])
 
@@ -416,10 +416,25 @@ def test_lane_lines_vpf_inside_junctions(paths: dict[str, ReferencePath],
             s = [entry + 0.3 * (exit_s - entry), entry + 0.6 * (exit_s - entry)]
             lines = lane_lines(path, net, s, config=LaneLineConfig(r_offset=0.25))
             w = path.lane_at(s[0]).width
-            assert lines.in_junction.all()
+            assert lines.virtual.all()
             assert lines.offset[:, :2] == pytest.approx(np.tile([w / 2 + 0.25, -w / 2 - 0.25],
                                                                 (2, 1)))
             assert lines.kind.tolist() == [[2, 2, 0, 0]] * 2
+
+
+def test_lane_lines_vpf_where_the_lane_runs_elsewhere(paths: dict[str, ReferencePath],
+                                                      nets: dict[str, RoadNetwork]) -> None:
+    # Mid lane change the path crosses its lane at a few degrees: real lines by default; a lane
+    # more than max_tilt off the path's heading gets the VPF around the path instead.
+    path, net = paths["ml_acc"], nets["ml_acc"]
+    a, b = path.lane_change_spans[0]
+    s = [0.5 * (a + b)]
+    assert not lane_lines(path, net, s).virtual.any()
+    steep = lane_lines(path, net, s, config=LaneLineConfig(max_tilt=math.radians(0.5)))
+    w = path.road_lane_at(s[0]).width
+    assert steep.virtual.all()
+    assert steep.offset[0, :2] == pytest.approx([w / 2 + 0.25, -w / 2 - 0.25])
+    assert steep.kind[0].tolist() == [2, 2, 0, 0]
 
 
 def test_short_links_are_not_junctions(paths: dict[str, ReferencePath],
@@ -430,7 +445,7 @@ def test_short_links_are_not_junctions(paths: dict[str, ReferencePath],
     assert len(path.junction_spans) == 2  # the T-junction, twice
     link = next(float(s) for s in path.sample_s if path.lane_at(float(s)).id == "-5_1")
     lines = lane_lines(path, net, [link - 0.1, link + 0.1])
-    assert not lines.in_junction.any()
+    assert not lines.virtual.any()
     assert lines.kind.tolist() == [[2, 2, 0, 0]] * 2
     assert np.abs(lines.offset[:, :2]).max() < 1.75 + 0.15
     assert len(paths["sig_inter"].junction_spans) == 1
@@ -479,3 +494,26 @@ def test_town03_paper_routes(town03: tuple[RoadNetwork, LaneGraph, float], name:
                                                                              abs=0.05)
     lines = lane_lines(path, net, np.linspace(0.0, path.end_s, 40))
     assert (lines.kind[:, :2] > 0).all() and (lines.own_left > lines.own_right).all()
+
+
+@pytest.mark.parametrize("name", ["town03_ml_acc", "town03_roundabout", "town03_sig_inter",
+                                  "town03_mix_t_u"])
+def test_town03_paths_stay_on_the_road(town03: tuple[RoadNetwork, LaneGraph, float],
+                                       name: str) -> None:
+    # A car on the path keeps its wheels on the road (a lane or a junction): also where
+    # netconvert ran road 66 on past road 53 and the path cuts across (trim_overshoots).
+    net, graph, _ = town03
+    sc = load_scenario(name).in_map_frame(net.net_offset)
+    path = ReferencePath(graph.astar((sc.ego.start.x, sc.ego.start.y),
+                                     (sc.ego.goal.x, sc.ego.goal.y), sc.ego.start_heading))
+    s = np.arange(0.0, path.end_s, 0.5)
+    xy, h = path.position(s), path.heading(s)
+    fwd, left = np.c_[np.cos(h), np.sin(h)], np.c_[-np.sin(h), np.cos(h)]
+    off = []
+    for lon, lat in ((1.4, 0.9), (1.4, -0.9), (-1.4, 0.9), (-1.4, -0.9)):
+        for i, p in enumerate(xy + lon * fwd + lat * left):
+            on = any(m.inside and m.lane.is_vehicle_lane
+                     for m in net.locate(p, vclass=None, max_dist=5.0))
+            if not on and net.junction_at(p) is None:
+                off.append((round(float(s[i]), 1), lon, lat))
+    assert not off

@@ -9,9 +9,12 @@ import pytest
 
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
+from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import load_scenario
 
 BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
+TOWN03 = ["town03_ml_acc", "town03_roundabout", "town03_sig_inter", "town03_mix_t_u"]
+HAVE_TOWN03 = any((d / "carla" / "Town03.xodr").is_file() for d in data_dirs())
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +29,16 @@ def lane_sequence(steps) -> list[str]:
 @pytest.mark.parametrize("name", BUILTIN)
 def test_reaches_the_goal_without_collision_violation_or_impoliteness(runs, name: str) -> None:
     s = runs[name].summary
+    assert s["end_reason"] == "goal", s["events"]
+    assert (s["collisions"], s["rule_violations"], s["impolite"]) == (0, 0, 0), s["events"]
+    assert s["solver_failures"] <= 0.01 * s["steps"]
+
+
+@pytest.mark.skipif(not HAVE_TOWN03, reason="CARLA Town03.xodr not found in ../shared/data/carla "
+                    "or $UDMC_SUMO_DATA")
+@pytest.mark.parametrize("name", TOWN03)
+def test_town03_reaches_the_goal_without_collision_violation_or_impoliteness(name: str) -> None:
+    s = run_episode(load_scenario(name), make_driver("udmc")).summary
     assert s["end_reason"] == "goal", s["events"]
     assert (s["collisions"], s["rule_violations"], s["impolite"]) == (0, 0, 0), s["events"]
     assert s["solver_failures"] <= 0.01 * s["steps"]

@@ -168,28 +168,42 @@ class UDMCDriver:
         )
 
     def _lines(self, s_steps: np.ndarray) -> LaneLines:
-        """Lane lines of the horizon, computed at its first, middle and last point.
+        """Lane lines of the horizon, computed at its first, middle and last point and where
+        the path moves onto another lane.
 
-        Lines change slowly over the horizon's few metres; in between, offsets are interpolated
-        and kinds taken from the nearer sample (a tenth of the cost of all ten points).
+        Lines change slowly along one lane, so in between offsets are interpolated (a third of
+        the cost of all ten points); across a change of lane they may jump, so a point takes the
+        lines of the nearest sample on its own lane.
         """
         n = len(s_steps)
-        idx = np.unique([0, n // 2, n - 1])
-        few = lane_lines(self.path, self.context.network, s_steps[idx],
-                         slots=self.ocp.config.line_slots)
-        if len(idx) == n:
+        lanes = [self.path.road_lane_at(float(s)).id for s in s_steps]
+        idx = {0, n // 2, n - 1}
+        for k in range(1, n):
+            if lanes[k] != lanes[k - 1]:
+                idx |= {k - 1, k}
+        idx_arr = np.array(sorted(idx))
+        few = lane_lines(self.path, self.context.network, s_steps[idx_arr],
+                         slots=self.ocp.config.line_slots)  # type: ignore[union-attr]
+        if len(idx_arr) == n:
             return few
-        k = np.arange(n)
-        nearest = idx[np.abs(k[:, None] - idx[None, :]).argmin(axis=1)]
-        pick = np.searchsorted(idx, nearest)
         offset = np.empty((n, few.offset.shape[1]))
-        same = np.all(few.kind == few.kind[:1], axis=0) & np.all(few.kind > 0, axis=0)
-        for j in range(offset.shape[1]):
-            offset[:, j] = (np.interp(k, idx, few.offset[:, j]) if same[j]
-                            else few.offset[pick, j])
+        pick = np.empty(n, dtype=np.int64)
+        for k in range(n):
+            j = int(np.searchsorted(idx_arr, k))
+            if idx_arr[j] == k:
+                offset[k], pick[k] = few.offset[j], j
+                continue
+            # Samples on both sides, on this lane (a lane's run begins and ends with a sample).
+            a, b = j - 1, j
+            w = (k - idx_arr[a]) / (idx_arr[b] - idx_arr[a])
+            pick[k] = a if w < 0.5 else b
+            if np.array_equal(few.kind[a], few.kind[b]) and few.virtual[a] == few.virtual[b]:
+                offset[k] = (1 - w) * few.offset[a] + w * few.offset[b]
+            else:
+                offset[k] = few.offset[pick[k]]
         return LaneLines(offset=offset, kind=few.kind[pick], lane_width=few.lane_width[pick],
                          own_left=few.own_left[pick], own_right=few.own_right[pick],
-                         in_junction=few.in_junction[pick], turn=few.turn[pick])
+                         virtual=few.virtual[pick], turn=few.turn[pick])
 
     def _guess(self, ego: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.ocp.config.horizon  # type: ignore[union-attr]

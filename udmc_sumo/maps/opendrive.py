@@ -1,6 +1,6 @@
 """OpenDRIVE (.xodr) -> SUMO network (.net.xml), converted once and cached by content.
 
-``convert`` runs ``netconvert`` with a fixed set of options and corrects three things for us:
+``convert`` runs ``netconvert`` with a fixed set of options and corrects four things for us:
 
 * **One-sided road links repaired** (before netconvert): where road A names road B as its
   neighbour but B's end names a junction that never leads into B, B is pointed back at A
@@ -13,6 +13,13 @@
   ``sidewalk`` lanes without any permission, i.e. open to every vehicle class; SUMO cars would then
   use sidewalks as extra lanes. We restrict them (and the junction-internal lanes that only
   continue them) to pedestrians.
+* **Overshooting lane ends trimmed.** netconvert sometimes runs a lane's last segment on past
+  the start of the lane it connects to and joins the two by a junction lane that goes back
+  (Town03's road 66 ends where road 53 begins, but every lane of SUMO's ``-66`` runs 13 m on, to
+  x = 104, and ``:66.53_0_*`` comes back). A car following the road then crosses a sliver that
+  is on no lane and in no junction. Where a lane's only link goes back like that, the lane is cut
+  at the vertex before the overshoot and ends 0.1 m before the next lane's start, joined by a
+  straight 0.1 m link (``trim_overshoots``).
 
 Road-mark semantics used here (OpenDRIVE 1.4-1.8):
 
@@ -63,7 +70,7 @@ import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -81,7 +88,7 @@ NETCONVERT_OPTIONS: tuple[str, ...] = (
 )
 """Options passed to netconvert besides the input and output files."""
 
-POSTPROCESS_VERSION = 2
+POSTPROCESS_VERSION = 3
 """Bump whenever the pre- or post-processing changes what it writes: it is part of the cache
 key."""
 
@@ -414,11 +421,14 @@ class PostprocessStats:
     """Lane-change directions set to forbidden."""
     sidewalks_restricted: int
     internal_restricted: int
+    overshoots_trimmed: int = 0
+    """Lanes whose overshooting end was cut back."""
 
     def __str__(self) -> str:
         return (f"{self.forbidden_changes} lane changes forbidden by road marks, "
                 f"{self.sidewalks_restricted} sidewalks + {self.internal_restricted} internal "
-                f"lanes restricted to pedestrians")
+                f"lanes restricted to pedestrians, {self.overshoots_trimmed} overshooting "
+                f"lane end(s) trimmed")
 
 
 def _parse_orig_id(lane: ET.Element) -> tuple[str, int] | None:
@@ -434,6 +444,10 @@ def _parse_orig_id(lane: ET.Element) -> tuple[str, int] | None:
 
 def _polyline_length(points: list[tuple[float, float]]) -> float:
     return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
+def _format_shape(points: Sequence[tuple[float, float]]) -> str:
+    return " ".join(f"{x:.2f},{y:.2f}" for x, y in points)
 
 
 def _parse_shape(text: str) -> list[tuple[float, float]]:
@@ -538,10 +552,12 @@ def postprocess(net_in: Path, odr_root: ET.Element, net_out: Path,
 
     sidewalks, internal = _restrict_sidewalks(net, normal_edges, lanes, all_classes)
     forbidden = _apply_lane_change_permissions(normal_edges, roads, junction_xy)
+    trimmed = trim_overshoots(net, lanes)
 
     note = ET.Comment(
         f" post-processed by udmc_sumo.maps.opendrive v{POSTPROCESS_VERSION}: changeLeft/"
-        f"changeRight from OpenDRIVE road marks, sidewalks pedestrian-only ")
+        f"changeRight from OpenDRIVE road marks, sidewalks pedestrian-only, overshooting "
+        f"lane ends trimmed ")
     note.tail = "\n\n    "
     net.insert(0, note)
     # ElementTree drops what precedes the root element; keep netconvert's header comment (it
@@ -553,7 +569,94 @@ def postprocess(net_in: Path, odr_root: ET.Element, net_out: Path,
     if not prolog.lstrip().startswith("<?xml"):
         prolog = '<?xml version="1.0" encoding="UTF-8"?>\n' + prolog
     net_out.write_text(prolog + ET.tostring(net, encoding="unicode") + "\n", encoding="utf-8")
-    return PostprocessStats(forbidden, sidewalks, internal)
+    return PostprocessStats(forbidden, sidewalks, internal, trimmed)
+
+
+_MIN_OVERSHOOT = 2.0
+"""A lane must run on this far past the next lane's start to count as overshooting [m]."""
+_OVERSHOOT_BESIDE = 4.0
+"""... and the next lane's first point must lie within this distance of the lane [m]."""
+_TRIM_LINK = 0.1
+"""Length of the link that replaces an overshoot's junction lane [m] (SUMO's POSITION_EPS)."""
+
+
+def trim_overshoots(net: ET.Element, lanes: dict[str, ET.Element]) -> int:
+    """Cut back lanes that run on past the lane they lead into (see the module docstring).
+
+    A lane qualifies when it has exactly one link with a junction lane, the next lane's first
+    point lies beside it (within ``_OVERSHOOT_BESIDE``) at least ``_MIN_OVERSHOOT`` before its
+    end, and the junction lane's first segment points backwards. Returns the number of lanes
+    trimmed.
+
+    SUMO keeps one length for all lanes of an edge (netconvert writes the mean of their shape
+    lengths); an edge with a trimmed lane gets the new mean on every lane.
+    """
+    edge_of = {lane.get("id", ""): edge for edge in net.iter("edge") for lane in edge.iter("lane")}
+    touched: dict[str, ET.Element] = {}
+    links: dict[str, list[ET.Element]] = {}
+    for c in net.iter("connection"):
+        if c.get("via"):
+            links.setdefault(f"{c.get('from')}_{c.get('fromLane')}", []).append(c)
+    trimmed = 0
+    for lane_id, conns in links.items():
+        lane = lanes.get(lane_id)
+        if lane is None or len(conns) != 1 or lane_id.startswith(":"):
+            continue
+        c = conns[0]
+        nxt, via = lanes.get(f"{c.get('to')}_{c.get('toLane')}"), lanes.get(c.get("via", ""))
+        if nxt is None or via is None:
+            continue
+        pts = _parse_shape(lane.get("shape", ""))
+        via_pts = _parse_shape(via.get("shape", ""))
+        q = _parse_shape(nxt.get("shape", ""))[:1]
+        if len(pts) < 2 or len(via_pts) < 2 or not q:
+            continue
+        cut = _overshoot_vertex(pts, q[0])
+        last = (pts[-1][0] - pts[-2][0], pts[-1][1] - pts[-2][1])
+        back = (via_pts[1][0] - via_pts[0][0], via_pts[1][1] - via_pts[0][1])
+        if cut is None or last[0] * back[0] + last[1] * back[1] >= 0.0:
+            continue
+        qx, qy = q[0]
+        vx, vy = pts[cut]
+        d = math.hypot(qx - vx, qy - vy)
+        if d <= 2 * _TRIM_LINK:
+            continue
+        end = (qx - _TRIM_LINK * (qx - vx) / d, qy - _TRIM_LINK * (qy - vy) / d)
+        new = [*pts[:cut + 1], end]
+        lane.set("shape", _format_shape(new))
+        touched[lane_id] = edge_of[lane_id]
+        via.set("shape", _format_shape([end, (qx, qy)]))
+        via.set("length", f"{_TRIM_LINK:.2f}")
+        log.debug("trimmed overshooting lane %s: %.1f m -> %.1f m", lane_id,
+                  _polyline_length(pts), _polyline_length(new))
+        trimmed += 1
+    for edge in {id(e): e for e in touched.values()}.values():
+        edge_lanes = list(edge.iter("lane"))
+        mean = sum(_polyline_length(_parse_shape(ln.get("shape", ""))) for ln in edge_lanes)
+        for ln in edge_lanes:
+            ln.set("length", f"{mean / len(edge_lanes):.2f}")
+    return trimmed
+
+
+def _overshoot_vertex(pts: list[tuple[float, float]], q: tuple[float, float]) -> int | None:
+    """Index of the vertex that begins the segment beside which ``q`` lies, when that is at
+    least ``_MIN_OVERSHOOT`` before the polyline's end and ``q`` near it."""
+    total = _polyline_length(pts)
+    best: tuple[float, int, float] | None = None  # (distance, segment, arc position)
+    acc = 0.0
+    for i, (a, b) in enumerate(itertools.pairwise(pts)):
+        seg = math.dist(a, b)
+        if seg > 0:
+            t = ((q[0] - a[0]) * (b[0] - a[0]) + (q[1] - a[1]) * (b[1] - a[1])) / seg**2
+            t = min(max(t, 0.0), 1.0)
+            px, py = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+            dist = math.hypot(q[0] - px, q[1] - py)
+            if best is None or dist < best[0]:
+                best = (dist, i, acc + t * seg)
+        acc += seg
+    if best is None or best[0] > _OVERSHOOT_BESIDE or total - best[2] < _MIN_OVERSHOOT:
+        return None
+    return best[1]
 
 
 def _restrict_sidewalks(net: ET.Element, normal_edges: Iterable[ET.Element],

@@ -875,9 +875,16 @@ class LaneLineConfig:
     direction is not available."""
     vclass: str = "passenger"
     """Vehicle class whose lane-change permissions make a line crossable."""
+    max_tilt: float = math.radians(15.0)
+    """A lane whose centreline runs more than this off the path's heading at the path's point
+    is not where the path goes: some converted maps have a lane that overshoots the lane it
+    connects to (Town03's road 66 runs 13 m past roads 53/54, the path cuts across). Lines
+    measured off that strip would sit up to a metre inside the path's way, so the VPF around
+    the path replaces them, as in a junction [rad]. A lane change tilts the path by 9 deg at
+    most on the shipped maps."""
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("turn_angle",), ("r_offset", "turn_lookahead"))
+        _check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
         if not self.vclass:
             raise ValueError("LaneLineConfig.vclass must name a SUMO vehicle class")
 
@@ -897,8 +904,9 @@ class LaneLines:
     """(n,) offset of that lane's left edge [m] (real edge, also in junctions)."""
     own_right: np.ndarray
     """(n,) offset of its right edge [m]."""
-    in_junction: np.ndarray
-    """(n,) the path is on a junction lane (the VPF lines replace the real ones)."""
+    virtual: np.ndarray
+    """(n,) the VPF lines replace the real ones: the path is on a junction lane, or on a lane
+    that runs elsewhere (``LaneLineConfig.max_tilt``)."""
     turn: np.ndarray
     """(n,) +1 / -1 when the lane is locked for a left / right turn ahead, else 0."""
 
@@ -912,15 +920,16 @@ def _line_kind(lane: Lane, side: str, vclass: str) -> int:
 
 
 def _edges_in_path_frame(lane: Lane, p: np.ndarray, path_heading: float
-                         ) -> tuple[float, float]:
-    """(left, right) edge offsets of ``lane`` from point ``p`` along the path's normal [m]."""
+                         ) -> tuple[float, float, float]:
+    """(left, right) edge offsets of ``lane`` from point ``p`` along the path's normal [m],
+    and the lane's heading there minus the path's [rad]."""
     ls, r = lane.local_coordinates(p)
-    tilt = lane.heading_at(min(max(ls, 0.0), lane.length)) - path_heading
+    tilt = wrap_angle(lane.heading_at(min(max(ls, 0.0), lane.length)) - path_heading)
     # The edges run along the lane: measured along the path's normal they are 1/cos(tilt)
     # farther (a lane change tilts the path by a few degrees at most; guard anyway).
     c = max(math.cos(tilt), 0.5)
     half = 0.5 * lane.width
-    return (half - r) / c, (-half - r) / c
+    return (half - r) / c, (-half - r) / c, tilt
 
 
 def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[float] | np.ndarray,
@@ -936,7 +945,8 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
     ``ReferencePath.turn_ahead``; no lane change left before it) both lines of the lane become
     non-crossable: the car keeps its turning lane (the paper locks only the side towards the
     adjacent lane; locking both also covers the middle one of several turning lanes). On a
-    junction lane: the VPF, two non-crossable lines at +-(w/2 + r_offset) around the path.
+    junction lane, or a lane that runs elsewhere than the path (``LaneLineConfig.max_tilt``):
+    the VPF, two non-crossable lines at +-(w/2 + r_offset) around the path.
     """
     cfg = config or LaneLineConfig()
     if slots < 2:
@@ -948,17 +958,17 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
     width = np.zeros(n)
     own_l = np.zeros(n)
     own_r = np.zeros(n)
-    in_junction = np.zeros(n, dtype=bool)
+    virtual = np.zeros(n, dtype=bool)
     turn = np.zeros(n, dtype=np.int64)
     nr = int(LineKind.NON_CROSSABLE)
     points, headings = path.position(s_arr), path.heading(s_arr)
     for i, s in enumerate(s_arr):
         p, hp = points[i], float(headings[i])
         lane = path.road_lane_at(s)
-        left, right = _edges_in_path_frame(lane, p, hp)
+        left, right, tilt = _edges_in_path_frame(lane, p, hp)
         width[i], own_l[i], own_r[i] = lane.width, left, right
-        if lane.is_internal:
-            in_junction[i] = True
+        if lane.is_internal or abs(tilt) > cfg.max_tilt:
+            virtual[i] = True
             rg = 0.5 * lane.width + cfg.r_offset
             lines = [(rg, nr), (-rg, nr)]
         else:
@@ -973,7 +983,7 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
         lines.sort(key=lambda t: -t[0])
         for j, (off, k) in enumerate(lines):
             offset[i, j], kind[i, j] = off, k
-    return LaneLines(offset, kind, width, own_l, own_r, in_junction, turn)
+    return LaneLines(offset, kind, width, own_l, own_r, virtual, turn)
 
 
 def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vclass: str
@@ -989,7 +999,7 @@ def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vcl
             nb = step(cur)
             if nb is None or not nb.is_vehicle_lane:
                 break
-            nl, nrr = _edges_in_path_frame(nb, p, hp)
+            nl, nrr, _ = _edges_in_path_frame(nb, p, hp)
             out.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
             cur = nb
     return out
