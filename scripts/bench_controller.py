@@ -2,14 +2,16 @@
 
     python scripts/bench_controller.py [--json FILE] [--max-time S] [SCENARIO ...]
 
-Runs the four built-in scenarios (default) with the ``udmc`` driver in closed loop. At every
-step, after our Driver has solved, the *same* NLP with the *same* parameters is solved again
-with the paper's configuration: IPOPT, ``max_iter`` 30 and the authors' options (tol and
-acceptable_tol 1e-8, no multiplier warm start), warm-started from its own previous solution.
-So both are timed on identical inputs; our closed loop decides the trajectory. A Driver step is
-the parameter preparation (shared) plus the solve. Prints median, p99 and max for both and the
-ratio of the medians (paper over ours). Episodes run one after another so that timings are not
-disturbed by each other (2-core machine).
+Runs the four built-in scenarios (default) with the ``udmc`` driver in closed loop, timing each
+``Driver.step`` and recording the NLP it solved (parameters, initial guess). After each episode
+the *same* NLPs are solved again, in order, with the paper's configuration: IPOPT, ``max_iter``
+30 and the authors' options (tol and acceptable_tol 1e-8, no multiplier warm start),
+warm-started from its own previous solution. So both are timed on identical inputs; our closed
+loop decides the trajectory. A paper step is the parameter preparation (ours, the same work)
+plus its solve. The replay runs after the episode rather than interleaved, so that neither
+solver's timings are disturbed by the other's cache footprint (interleaved, ours measured
+0.7 ms slower at the median). Prints median, p99 and max for both and the ratio of the medians
+(paper over ours). Episodes run one after another (2-core machine).
 """
 
 from __future__ import annotations
@@ -33,33 +35,44 @@ from udmc_sumo.scenario import load_scenario
 BUILTIN = ("ml_acc", "roundabout", "sig_inter", "mix_t_u")
 
 
-class ShadowedUDMC(UDMCDriver):
-    """Our Driver, plus a timed solve of the paper's configuration on each step's inputs."""
+class RecordingUDMC(UDMCDriver):
+    """Our Driver, timed, recording each step's NLP inputs for the paper's configuration."""
 
     def reset(self, context: DriverContext) -> None:
         super().reset(context)
-        assert self.ocp is not None
-        self.paper = UdmcOcp(replace(self.ocp.config, solver="ipopt", max_iter=30,
-                                     paper_solver_options=True), context.vehicle)
-        self._paper_plan: tuple[np.ndarray, np.ndarray] | None = None
         self.ours_ms: list[float] = []
-        self.paper_ms: list[float] = []
-        self.paper_failures = 0
+        self.inputs: list[tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray], float]] = []
 
     def step(self, observation: Observation) -> Command:
         t0 = time.perf_counter()
         command = super().step(observation)
         self.ours_ms.append((time.perf_counter() - t0) * 1e3)
-        if self._paper_plan is not None:
-            x, u = shift_guess(*self._paper_plan, self.context.vehicle, self.context.dt)
-            x[0] = observation.ego
-        else:
-            x, u = self.last_guess
-        res = self.paper.solve(self.last_params, x, u, self.v_max)
-        self.paper_ms.append(command.solver["prep_ms"] + res.solve_ms)
-        self.paper_failures += not res.success
-        self._paper_plan = (res.x, res.u) if res.success else None
+        x, u = self.last_guess
+        self.inputs.append((self.last_params.copy(), observation.ego.copy(), (x.copy(), u.copy()),
+                            command.solver["prep_ms"]))
         return command
+
+
+def replay_paper(driver: RecordingUDMC) -> tuple[list[float], int]:
+    """Solve every recorded step's NLP with the paper's configuration, warm-started from its
+    own previous solution (shifted), as in its own closed loop; returns step times, failures."""
+    assert driver.ocp is not None
+    ctx = driver.context
+    paper = UdmcOcp(replace(driver.ocp.config, solver="ipopt", max_iter=30,
+                            paper_solver_options=True), ctx.vehicle)
+    plan: tuple[np.ndarray, np.ndarray] | None = None
+    times, failures = [], 0
+    for params, ego, guess, prep_ms in driver.inputs:
+        if plan is not None:
+            x, u = shift_guess(*plan, ctx.vehicle, ctx.dt)
+            x[0] = ego
+        else:
+            x, u = guess
+        res = paper.solve(params, x, u, driver.v_max)
+        times.append(prep_ms + res.solve_ms)
+        failures += not res.success
+        plan = (res.x, res.u) if res.success else None
+    return times, failures
 
 
 def stats(ms: list[float]) -> dict[str, float]:
@@ -80,15 +93,16 @@ def main() -> int:
     print(f"{'scenario':<12} {'steps':>6} {'end':>10}  {'ours p50/p99/max ms':>24}  "
           f"{'paper p50/p99/max ms':>24}  paper fails")
     for name in args.scenarios:
-        driver = ShadowedUDMC(UdmcConfig())
+        driver = RecordingUDMC(UdmcConfig())
         result = run_episode(load_scenario(name), driver, max_time=args.max_time)
-        o, p = stats(driver.ours_ms), stats(driver.paper_ms)
+        paper_ms, paper_failures = replay_paper(driver)
+        o, p = stats(driver.ours_ms), stats(paper_ms)
         print(f"{name:<12} {len(driver.ours_ms):>6} {result.summary['end_reason']:>10}  "
               f"{o['p50_ms']:7.2f} {o['p99_ms']:7.2f} {o['max_ms']:8.2f}  "
               f"{p['p50_ms']:7.2f} {p['p99_ms']:7.2f} {p['max_ms']:8.2f}  "
-              f"{driver.paper_failures:>5}", flush=True)
+              f"{paper_failures:>5}", flush=True)
         ours += driver.ours_ms
-        paper += driver.paper_ms
+        paper += paper_ms
     o, p = stats(ours), stats(paper)
     ratio = p["p50_ms"] / o["p50_ms"]
     print(f"\nall {len(ours)} steps: ours p50 {o['p50_ms']:.2f} ms, p99 {o['p99_ms']:.2f} ms, "

@@ -97,9 +97,11 @@ class OcpConfig:
     solver: str = "fatrop"
     """``fatrop`` (structure-exploiting interior point, the default: about twice as fast as
     IPOPT here) or ``ipopt`` (the paper's solver)."""
-    fatrop_max_iter: int = 10
-    """Fatrop's iteration limit: it either converges in a few iterations or not at all, so
-    its failures are handed to IPOPT (``max_iter``) early."""
+    fatrop_max_iter: int = 40
+    """Fatrop's iteration limit. Most solves take 5 iterations; the hard 2 % (a fresh plan,
+    a crowded scene) take 20 to 40, at 0.3 ms each, still cheaper than IPOPT's 0.7 ms. On the
+    61 such solves of the built-in scenarios, a limit of 10 solved none (all went on to a
+    20 ms IPOPT retry), 20 solved 23 and 40 solved 57, in 8.5 ms (median)."""
     ipopt_retry: bool = True
     """With fatrop: solve again with IPOPT (same guess) when fatrop fails; only a failure of
     both counts. Fatrop is about twice as fast but fails more often in crowded scenes."""

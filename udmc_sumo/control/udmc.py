@@ -176,11 +176,12 @@ class UDMCDriver:
         lines of the nearest sample on its own lane.
         """
         n = len(s_steps)
-        lanes = [self.path.road_lane_at(float(s)).id for s in s_steps]
         idx = {0, n // 2, n - 1}
-        for k in range(1, n):
-            if lanes[k] != lanes[k - 1]:
-                idx |= {k - 1, k}
+        if not self.path.on_one_lane(float(s_steps[0]), float(s_steps[-1])):
+            lanes = [self.path.road_lane_at(float(s)) for s in s_steps]
+            for k in range(1, n):
+                if lanes[k] is not lanes[k - 1]:
+                    idx |= {k - 1, k}
         idx_arr = np.array(sorted(idx))
         few = lane_lines(self.path, self.context.network, s_steps[idx_arr],
                          slots=self.ocp.config.line_slots)  # type: ignore[union-attr]

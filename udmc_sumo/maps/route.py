@@ -658,6 +658,13 @@ class ReferencePath:
         return self.lane_at(s).is_internal and any(
             a <= s <= b for a, b, _ in self.junction_spans)
 
+    def on_one_lane(self, s_a: float, s_b: float) -> bool:
+        """Every waypoint from the one before ``s_a`` to the one after ``s_b`` is on the same
+        lane, so ``lane_at`` and ``road_lane_at`` are that lane throughout (cheap check)."""
+        i, j = np.searchsorted(self.knot_s, [s_a, s_b], side="right") - 1
+        lanes = self._knot_lanes[max(int(i), 0):min(int(j) + 2, len(self._knot_lanes))]
+        return all(lane is lanes[0] for lane in lanes)
+
     def road_lane_at(self, s: float) -> Lane:
         """``lane_at(s)``, except on a short link between two roads: the normal lane the path
         came from (or, at the very start, goes onto), whose lines carry on across the link."""
