@@ -112,3 +112,39 @@ def test_start_off_the_road_is_a_scenario_error(tmp_path: Path) -> None:
     bad.write_text(text.replace("start = [20.0, -5.25]", "start = [20.0, -60.0]"))
     with pytest.raises(ScenarioError, match=r"offroad.toml: ego.*start"):
         run_episode(load_scenario(bad), make_driver("sumo"), max_time=1.0)
+
+
+@pytest.mark.parametrize("name", ["sig_inter", "town03_sig_inter"])
+def test_random_traffic_can_leave_the_lane_it_starts_in(name: str) -> None:
+    # A car spawned in a turning lane with a route straight on would wait at the line for a
+    # lane change that the solid line forbids, and block the ego behind it for good.
+    from udmc_sumo.experiments.episode import load_network, plan_route
+    from udmc_sumo.resources import data_dirs
+    from udmc_sumo.sim.session import SessionConfig, SumoSession
+    from udmc_sumo.sim.traffic import Traffic
+
+    if name.startswith("town03") and not any((d / "carla" / "Town03.xodr").is_file()
+                                             for d in data_dirs()):
+        pytest.skip("CARLA Town03.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA")
+    scenario = load_scenario(name)
+    network = load_network(scenario)
+    scenario = scenario.in_map_frame(network.net_offset)
+    route = plan_route(scenario, network)
+    sn = network.sumolib_net
+    checked = 0
+    for seed in range(6):
+        with SumoSession(SessionConfig(net_file=network.path, step_length=0.05,
+                                       seed=seed)) as session:
+            with session.quiet():
+                Traffic(session, network, scenario, route, seed).populate()
+            session.step()
+            api = session.api
+            for vid in api.vehicle.getIDList():
+                if not vid.startswith("traffic_"):
+                    continue
+                edges = api.vehicle.getRoute(vid)
+                lane = api.vehicle.getLaneID(vid)
+                exits = {c.getTo().getID() for c in sn.getLane(lane).getOutgoing()}
+                assert len(edges) == 1 or edges[1] in exits, (seed, vid, lane, edges[:2])
+                checked += 1
+    assert checked > 30

@@ -105,6 +105,19 @@ def test_collision_ends_the_episode_and_counts_once(tmp_path: Path) -> None:
     assert s["end_reason"] == "collision" and s["collisions"] == 1
 
 
+def test_a_contact_sumo_misses_still_ends_the_episode(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # SUMO checks collisions per lane (and not in junctions): stand in for a contact it misses.
+    monkeypatch.setattr("udmc_sumo.experiments.episode._ego_collisions", lambda api, t: [])
+    path = scenario_file(tmp_path, "ml_acc", ego_spec((20.0, -5.25), (390.0, -5.25), 8.0),
+                         vehicle_spec("stopped", (60.0, -5.25), (390.0, -5.25), 0.1))
+    s = run(path, LaneKeeper(8.0, lambda o: -5.25), 8.0).summary
+    assert s["end_reason"] == "collision" and s["collisions"] == 1
+    ev = next(e for e in s["events"] if e["kind"] == "collision")
+    assert ev["other"] == "stopped"
+    assert s["sim_time_s"] < 6.0  # ended at the contact, not at the time limit
+
+
 # -- markings ---------------------------------------------------------------------------------
 def test_wheels_over_the_solid_road_edge(tmp_path: Path) -> None:
     # Lane 0 of ml_acc is bounded by the solid road edge at y = -7; steer out to y = -8.2 for a

@@ -110,3 +110,18 @@ def test_fallback_serves_the_old_plan_then_brakes_when_the_solver_fails() -> Non
     assert np.allclose(braking["a_cmd"][braking["vx"] > 0.2], -driver.config.fallback_decel)
     assert steps["vx"].iloc[-1] < steps["vx"][steps["t"] < 3.0].iloc[-1]
     assert result.summary["collisions"] == 0 and result.summary["rule_violations"] == 0
+
+
+def test_sig_inter_left_turn_after_a_long_red_waits_for_oncoming_traffic(tmp_path: Path) -> None:
+    # Held red for 10 s, the green comes just as north_straight approaches at 40 km/h: turning
+    # at once would cut across it (the vehicle fields see it 0.5 s ahead only). The ego waits.
+    text = load_scenario("sig_inter").source.read_text()
+    long_red = tmp_path / "long_red.toml"
+    long_red.write_text(text.replace('["red", 4.5]', '["red", 10]'))
+    result = run_episode(load_scenario(long_red), make_driver("udmc"))
+    s = result.summary
+    assert s["end_reason"] == "goal", s["events"]
+    assert (s["collisions"], s["rule_violations"]) == (0, 0), s["events"]
+    steps = result.steps
+    turning = steps[steps["lane_id"].str.startswith(":100_")]
+    assert turning["clearance_vehicle_m"].min() > 2.0

@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     udmc.add_argument("--vehicle-shape", choices=("ellipse", "double-circle"), default=None,
                       help="vehicle potential field (default: ellipse)")
     udmc.add_argument("--no-ttc", action="store_true", help="drop the TTC field (ablation)")
+    udmc.add_argument("--no-yield", action="store_true",
+                      help="no right-of-way rule at junctions: crossing traffic is left to the "
+                           "vehicle fields alone, as in the paper (ablation)")
     udmc.add_argument("--uncertainty-aware", action="store_true",
                       help="widen agent fields by the predictor's standard deviation")
     udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
@@ -160,7 +163,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     outcome = (f"goal reached in {s['travel_time_s']:.2f} s" if s["reached_goal"]
                else f"ended by {s['end_reason']} at {s['sim_time_s']:.2f} s")
     print(f"{scenario.name} / {args.driver} / seed {seed}: {outcome}, "
-          f"{s['collisions_sumo']} collision(s); wall {time.perf_counter() - t0:.1f} s; "
+          f"{s['collisions']} collision(s); wall {time.perf_counter() - t0:.1f} s; "
           f"results in {out}")
     return 0 if s["reached_goal"] else EXIT_RUN_FAILED
 
@@ -178,6 +181,8 @@ def _driver_options(args: argparse.Namespace) -> dict[str, object]:
         opts["vehicle_shape"] = args.vehicle_shape
     if args.no_ttc:
         opts["use_ttc"] = False
+    if args.no_yield:
+        opts["right_of_way"] = None
     if args.uncertainty_aware:
         opts["uncertainty_aware"] = True
     if args.solver is not None:

@@ -76,6 +76,9 @@ class TrafficLight:
     """Distance along the route from the ego's front to the stop line [m]."""
     stop_line: np.ndarray
     """``[x, y, heading]`` of the stop line's centre on the ego's approach lane."""
+    signals: str = ""
+    """SUMO's state string of every link of this traffic light (``rrGg...``, indexed by link
+    index): what the other approaches are shown, e.g. whether oncoming traffic has green."""
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
+from udmc_sumo.control.right_of_way import RightOfWayConfig, must_yield, yield_points
 from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.maps.route import (
@@ -37,6 +38,10 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _REF_VEH_LENGTH, _REF_VEH_WIDTH = 4.69, 1.85  # the car Table II's r_a, r_b were tuned for
+_VIRTUAL_LINE_HALF_WIDTH = 50.0
+"""Lateral walls of a virtual stop line's TL field [m]: the field's walls are straight lines
+in the stop line's frame, and a line placed ahead on a curve (a junction entry, a crosswalk
+round the corner) would put the ego outside them; the lane lines keep it in lane anyway."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +79,9 @@ class UdmcConfig:
     """Stop for yellow when the stop line can be reached with this deceleration [m/s^2]."""
     stop_margin: float = 1.0
     """The reference stops the ego's front this far before a red light's stop line [m]."""
+    right_of_way: RightOfWayConfig | None = field(default_factory=RightOfWayConfig)
+    """Yield at junctions to the links SUMO's logic gives priority (``right_of_way``); None
+    leaves crossing traffic to the vehicle fields alone, as in the paper."""
 
 
 class UDMCDriver:
@@ -98,6 +106,8 @@ class UDMCDriver:
                            for kind in ("vehicle", "pedestrian")}
         route = context.route
         self.path = ReferencePath.from_route(context.network, route)
+        self.yield_points = (() if cfg.right_of_way is None else
+                             yield_points(self.path, context.network, cfg.right_of_way))
         self._s: float | None = None
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
@@ -119,8 +129,10 @@ class UDMCDriver:
         values = self.ocp.neutral_values(ego)
         tl, stop_s = self._light(obs, s0, values["tl"])
         if stop_s is None:
-            # A pedestrian in the ego's way is a red light for it: same field, same stop.
-            tl, stop_s = self._yield_to_pedestrians(obs, s0, tl)
+            # A pedestrian in the ego's way, or a junction it must give way at, is a red light
+            # for it: same field, same stop; the nearer one counts.
+            stops = [self._yield_to_pedestrians(obs, s0, tl), self._yield_to_vehicles(obs, s0, tl)]
+            tl, stop_s = min(stops, key=lambda t: math.inf if t[1] is None else t[1])
         hz = self.config.horizon
         s_steps, _ = speed_profile(self.path, s0, float(ego[3]), target, n=n, dt=dt,
                                    config=hz, stop_s=stop_s)
@@ -315,9 +327,27 @@ class UDMCDriver:
         if line_s - front <= s0:
             return tl, None  # too late to stop before them: F_PD must keep the distance
         x, y = self.path.position(line_s)
-        w = 0.5 * float(self.path.lane_at(s0).width)
+        w = _VIRTUAL_LINE_HALF_WIDTH
         tl = np.array([1.0, x, y, float(self.path.heading(line_s)), w, -w])
         return tl, line_s - front - cfg.stop_margin
+
+    def _yield_to_vehicles(self, obs: Observation, s0: float, tl: np.ndarray
+                           ) -> tuple[np.ndarray, float | None]:
+        """Stop at the entry of the next junction while a foe with the right of way is coming
+        (``right_of_way.must_yield``)."""
+        cfg = self.config.right_of_way
+        if cfg is None or not self.yield_points:
+            return tl, None
+        front = 0.5 * self.context.vehicle.length
+        point = must_yield(self.yield_points, obs.vehicles(), obs.lights, self.context.network,
+                           s0, float(obs.ego[3]), front, self.context.target_speed, cfg)
+        if point is None:
+            return tl, None
+        line_s = point.entry_s
+        x, y = self.path.position(line_s)
+        w = _VIRTUAL_LINE_HALF_WIDTH
+        tl = np.array([1.0, x, y, float(self.path.heading(line_s)), w, -w])
+        return tl, max(line_s - front - self.config.stop_margin, s0)
 
     def _is_follower(self, agent: Agent, ego: np.ndarray, s0: float) -> bool:
         """A vehicle behind the ego in the ego's own lane, going the same way.

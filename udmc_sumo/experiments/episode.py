@@ -158,6 +158,11 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
             facts = collect_facts(session, obs, leader_range=cfg.leader_range_m,
                                   cause_range=cfg.cause_range_m)
             loop.rows[-1].update(loop.metrics.record(obs, command, facts, loop.step_ms[-1]))
+            # SUMO's own check is lane-based and misses contacts across lanes and in junctions;
+            # the metrics' footprint overlap does not.
+            if loop.rows[-1].get("contacts") and stop_on_collision:
+                loop.end_reason = "collision"
+                break
         ego.apply(command.control)
         session.step()
         collided = _ego_collisions(api, obs.time + session.config.step_length)

@@ -576,6 +576,19 @@ class ReferencePath:
             i = j + 1
         return tuple(out)
 
+    def junction_lanes(self, k: int) -> tuple[Lane | None, tuple[Lane, ...]]:
+        """The normal lane the path enters junction span ``k`` from (None at the path's start)
+        and the junction lanes it takes through it, in order."""
+        _, _, i = self.junction_spans[k]
+        lanes = self._knot_lanes
+        j = i
+        inside = []
+        while j < len(lanes) and lanes[j].is_internal:
+            if not inside or lanes[j] is not inside[-1]:
+                inside.append(lanes[j])
+            j += 1
+        return (lanes[i - 1] if i > 0 and not lanes[i - 1].is_internal else None), tuple(inside)
+
     # -- geometry ----------------------------------------------------------------------------
     @property
     def length(self) -> float:

@@ -143,7 +143,8 @@ class Observer:
                     else np.full(3, np.nan))
             out.append(TrafficLight(tls_id=tls_id, link_index=int(link_index),
                                     state=LightState.from_sumo(state), distance=float(dist),
-                                    stop_line=pose))
+                                    stop_line=pose,
+                                    signals=api.trafficlight.getRedYellowGreenState(tls_id)))
         return tuple(out)
 
     def _lane_context(self, ego: np.ndarray) -> LaneContext | None:

@@ -122,11 +122,16 @@ class Traffic:
                 reachable[lane.edge_id] = sorted(e.getID() for e in reached
                                                  if not e.isSpecial() and e.allows("passenger"))
             dests = reachable[lane.edge_id]
+            # The route must leave the edge by a link of this very lane: a car spawned in a
+            # turning lane with a route straight on waits at the line for a lane change that
+            # a solid line forbids, and blocks everyone behind it for good.
+            exits = {c.getTo().getID() for c in net.getLane(lane_id).getOutgoing()}
             found = None
             for _attempt in range(8 if dests else 0):
                 dest = dests[int(self.rng.integers(len(dests)))]
                 found = api.simulation.findRoute(lane.edge_id, dest, vType="DEFAULT_VEHTYPE")
-                if found.edges and found.length >= _MIN_TRIP:
+                if (found.edges and found.length >= _MIN_TRIP
+                        and (len(found.edges) == 1 or found.edges[1] in exits)):
                     break
                 found = None
             if found is None:

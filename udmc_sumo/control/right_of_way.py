@@ -1,0 +1,229 @@
+"""Right of way at junctions: when the ego, on a link that must yield, lets a foe go first.
+
+Not in the paper. There the vehicle fields and the predictor alone keep the ego off crossing
+traffic, but a 0.5 s horizon sees a car coming at 11 m/s only 6 m before it arrives: turning
+left across oncoming traffic after a long red, the ego drove into it. A planner needs the rule
+of the road, and the map has it: SUMO's junction logic names, for every link, the links it must
+yield to (the ``response`` bits of the junction's ``request``, ``sumolib``'s ``Node.forbids``):
+at a permissive left turn the oncoming straight traffic, at a roundabout entry the ring.
+
+Before such a junction the ego estimates when each foe reaches it (distance along the foe's
+lanes over its speed) and when the ego itself would have crossed it (accelerating to the
+junction's curve speed). A foe that arrives before the ego has cleared the junction plus
+``gap_s`` makes the ego stop at the junction entry; the Driver turns that into the TL field and
+a reference stop, as for a red light. Once the ego cannot stop before the entry with
+``max_decel`` it is committed and goes on.
+
+Which foes are coming: none whose signal is red (the traffic light's state string is in the
+Observation), nor one braking to a stop before the junction. A moving foe arrives at its speed.
+A standing one is about to start (its light just turned green, the car ahead of it just left)
+and arrives as if accelerating at ``foe_accel``, unless the ego's link has priority over it too
+(SUMO lets two links yield to each other, and decides by who came first): then it is waiting for
+the ego, and waiting for it in turn would be a deadlock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.route import ReferencePath
+from udmc_sumo.observation import Agent, TrafficLight
+
+_IN_JUNCTION = -1.0
+"""``FoeLane.offset`` of a foe's junction lane: its vehicles are crossing."""
+_RED = frozenset("rRu")
+
+
+@dataclass(frozen=True)
+class RightOfWayConfig:
+    gap_s: float = 2.0
+    """A foe must arrive this long after the ego has cleared the junction [s]."""
+    accel: float = 1.5
+    """The ego's acceleration when estimating its crossing time [m/s^2]."""
+    a_lat_max: float = 2.0
+    """Lateral acceleration that sets the ego's speed through the junction [m/s^2]."""
+    upstream_m: float = 120.0
+    """Foes are watched this far back along their lanes from the junction [m]."""
+    min_speed: float = 1.0
+    """Slower foes count as standing [m/s]."""
+    foe_accel: float = 2.6
+    """A standing foe's acceleration when it starts (SUMO's default car) [m/s^2]."""
+    max_decel: float = 4.0
+    """The ego yields only while it can stop before the entry with this [m/s^2]."""
+    decide_margin_m: float = 15.0
+    """The ego starts deciding this far before its stopping distance at ``max_decel`` / 2."""
+
+    def __post_init__(self) -> None:
+        for name in ("gap_s", "accel", "a_lat_max", "upstream_m", "max_decel", "foe_accel"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RightOfWayConfig.{name} must be > 0")
+        if self.min_speed < 0 or self.decide_margin_m < 0:
+            raise ValueError("RightOfWayConfig.min_speed and decide_margin_m must be >= 0")
+
+
+@dataclass(frozen=True)
+class FoeLane:
+    """A lane whose vehicles are on their way to a link that has priority over the ego's."""
+
+    offset: float
+    """Distance from the lane's end to the junction along the foe's way [m] (0 for the lane
+    into the junction), ``_IN_JUNCTION`` for the foe's junction lane."""
+    links: tuple[tuple[str, int], ...]
+    """(traffic light id, link index) of its links there; ``("", -1)`` for an unsignalled one."""
+    strict: bool
+    """The ego's link does not have priority over any of them in turn."""
+
+
+@dataclass(frozen=True)
+class YieldPoint:
+    """A junction on the path where the ego's link must yield to others."""
+
+    entry_s: float
+    """Path position of the junction entry (where the ego waits) [m]."""
+    exit_s: float
+    v_cross: float
+    """Speed the ego can take through the junction (curve limit) [m/s]."""
+    foe_lanes: Mapping[str, FoeLane]
+    node_id: str
+
+
+def yield_points(path: ReferencePath, network: RoadNetwork,
+                 config: RightOfWayConfig = RightOfWayConfig()) -> tuple[YieldPoint, ...]:
+    """Every junction on ``path`` where SUMO's logic makes the ego's link yield to another."""
+    sn = network.sumolib_net
+    own_lanes = {w.lane.id for w in path.waypoints}
+    out = []
+    for k, (entry, exit_s, _) in enumerate(path.junction_spans):
+        approach, inside = path.junction_lanes(k)
+        if approach is None or not inside:
+            continue
+        conn = next((c for c in sn.getLane(approach.id).getOutgoing()
+                     if c.getViaLaneID() == inside[0].id), None)
+        if conn is None:
+            continue
+        node = conn.getFrom().getToNode()
+        foes: dict[str, FoeLane] = {}
+        for foe in _vehicle_connections(node):
+            if foe is conn or not node.forbids(foe, conn):
+                continue
+            link = (foe.getTLSID() or "", foe.getTLLinkIndex() if foe.getTLSID() else -1)
+            strict = not node.forbids(conn, foe)
+            lanes = _upstream(foe.getFromLane(), config.upstream_m)
+            via = foe.getViaLaneID()
+            if via:
+                lanes[via] = _IN_JUNCTION
+            for lane_id, offset in lanes.items():
+                old = foes.get(lane_id)
+                foes[lane_id] = FoeLane(
+                    offset=offset if old is None else min(old.offset, offset),
+                    links=(link,) if old is None else tuple(sorted({*old.links, link})),
+                    strict=strict and (old is None or old.strict))
+        for own in own_lanes:
+            foes.pop(own, None)  # merging into the ego's way: those are leaders, not foes
+        if not foes:
+            continue
+        s = np.linspace(entry, exit_s, 12)
+        kappa = float(np.max(np.abs(np.asarray(path.curvature(s)))))
+        v_cross = math.sqrt(config.a_lat_max / kappa) if kappa > 1e-6 else math.inf
+        out.append(YieldPoint(entry_s=entry, exit_s=exit_s, v_cross=v_cross, foe_lanes=foes,
+                              node_id=node.getID()))
+    return tuple(out)
+
+
+def _vehicle_connections(node: Any) -> Iterable[Any]:
+    for edge in node.getIncoming():
+        if edge.getFunction() in ("walkingarea", "crossing"):
+            continue
+        for lane in edge.getLanes():
+            for c in lane.getOutgoing():
+                if c.getToLane().getEdge().getFunction() not in ("walkingarea", "crossing"):
+                    yield c
+
+
+def _upstream(lane: Any, budget: float) -> dict[str, float]:
+    """``lane`` and the lanes leading into it, back to ``budget`` metres from the junction,
+    each with the distance from its end to the junction [m]."""
+    out: dict[str, float] = {}
+    stack = [(lane, 0.0)]
+    while stack:
+        ln, off = stack.pop()
+        if ln.getID() in out and out[ln.getID()] <= off:
+            continue
+        out[ln.getID()] = off
+        further = off + ln.getLength()
+        if further < budget:
+            stack.extend((inc, further) for inc in ln.getIncoming())
+    return out
+
+
+def crossing_time(distance: float, v0: float, v_max: float, accel: float) -> float:
+    """Time to drive ``distance`` from speed ``v0``, accelerating at ``accel`` up to ``v_max``
+    (going on at ``v0`` if already faster) [s]."""
+    if distance <= 0:
+        return 0.0
+    if v0 >= v_max:
+        return distance / max(v0, 1e-6)
+    t1 = (v_max - v0) / accel
+    d1 = 0.5 * (v0 + v_max) * t1
+    if distance <= d1:
+        return (-v0 + math.sqrt(v0 * v0 + 2.0 * accel * distance)) / accel
+    return t1 + (distance - d1) / v_max
+
+
+def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
+               lights: Iterable[TrafficLight], network: RoadNetwork, s0: float, v0: float,
+               half_length: float, target_speed: float,
+               config: RightOfWayConfig = RightOfWayConfig()) -> YieldPoint | None:
+    """The junction the ego must wait at now, if any (only the next one ahead is judged)."""
+    front = s0 + half_length
+    nxt = next((p for p in points if p.entry_s > front), None)
+    if nxt is None:
+        return None
+    dist = nxt.entry_s - front
+    if dist > v0 * v0 / config.max_decel + config.decide_margin_m:
+        return None  # too far to decide yet
+    if v0 * v0 > 2.0 * config.max_decel * dist:
+        return None  # committed: cannot stop before the entry
+    clear = crossing_time(nxt.exit_s - s0 + half_length, v0, min(target_speed, nxt.v_cross),
+                          config.accel)
+    signals = {light.tls_id: light.signals for light in lights}
+    for a in vehicles:
+        foe = nxt.foe_lanes.get(a.lane_id)
+        if foe is None or not _live(foe, signals):
+            continue
+        moving = a.speed >= config.min_speed
+        if foe.offset == _IN_JUNCTION:
+            if moving:
+                return nxt
+            continue
+        if not moving and not foe.strict:
+            continue  # waiting for the ego (mutual yield)
+        lane = network.lanes.get(a.lane_id)
+        if lane is None:
+            continue
+        s_a, _ = lane.local_coordinates(a.pose[:2])
+        d = max(lane.length - s_a + foe.offset - 0.5 * a.length, 0.0)
+        if moving:
+            if a.accel < -0.5 and a.speed * a.speed / (-2.0 * a.accel) < d:
+                continue  # braking to a stop before the junction
+            arrival = d / a.speed
+        else:
+            arrival = math.sqrt(2.0 * d / config.foe_accel)
+        if arrival < clear + config.gap_s:
+            return nxt
+    return None
+
+
+def _live(foe: FoeLane, signals: Mapping[str, str]) -> bool:
+    """May a vehicle on this lane enter the junction now (not every one of its links red)?"""
+    for tls, index in foe.links:
+        state = signals.get(tls, "") if tls else ""
+        if not tls or not 0 <= index < len(state) or state[index] not in _RED:
+            return True
+    return False
