@@ -4,9 +4,10 @@ Each step fills the OCP's parameter vector from the Observation: the reference o
 from the smoothed global path, the lane lines of every horizon step (real markings, plus the
 virtual fields in junctions and turning lanes), the surrounding vehicles and pedestrians with
 their predicted next N poses in fixed masked slots, the leader for the TTC field and the red
-light. It warm-starts from the shifted previous solution, checks the solver's status and falls
-back to the shifted previous plan (or, without one, to braking along the lane), counting every
-fallback as a solver failure.
+light, or a virtual stop line where it must let a pedestrian or a vehicle with the right of way
+go first (``right_of_way``). It warm-starts from the shifted previous solution, checks the
+solver's status and falls back to the shifted previous plan (or, without one, to braking along
+the lane), counting every fallback as a solver failure.
 """
 
 from __future__ import annotations
