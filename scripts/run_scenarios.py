@@ -1,7 +1,7 @@
 """Run scenarios with one driver, each episode in its own process, and print one row each.
 
     python scripts/run_scenarios.py --driver udmc [--jobs 2] [--out runs/all]
-        [--seeds 0-9] [--run-args "--solver fatrop"] [NAME ...]
+        [--seeds 0-9] [--run-args="--solver fatrop"] [NAME ...]
 
 Prints the wall time of every full run beside its metric row, then the Table III layout of all
 of them (``udmc-sumo table``: one row per scenario, its runs averaged, so ``--seeds`` makes a
@@ -63,7 +63,9 @@ def main() -> int:
     ap.add_argument("--driver", default="sumo")
     ap.add_argument("--jobs", type=int, default=1, help="episodes in parallel (processes)")
     ap.add_argument("--out", type=Path, default=Path("runs/all"))
-    ap.add_argument("--run-args", default="", help="more options for 'udmc-sumo run'")
+    ap.add_argument("--run-args", default="",
+                    help="more options for 'udmc-sumo run'; write --run-args=\"--no-ttc\" "
+                    "(with '=') when they begin with a dash")
     ap.add_argument("--seeds", type=parse_seeds, default=None,
                     help="run every scenario with each of these traffic seeds: N, A-B or A,B,C")
     args = ap.parse_args()
