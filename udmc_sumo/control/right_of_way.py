@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.route import ReferencePath
 from udmc_sumo.observation import Agent, TrafficLight
@@ -60,11 +61,8 @@ class RightOfWayConfig:
     """The ego starts deciding this far before its stopping distance at ``max_decel`` / 2."""
 
     def __post_init__(self) -> None:
-        for name in ("gap_s", "accel", "a_lat_max", "upstream_m", "max_decel", "foe_accel"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RightOfWayConfig.{name} must be > 0")
-        if self.min_speed < 0 or self.decide_margin_m < 0:
-            raise ValueError("RightOfWayConfig.min_speed and decide_margin_m must be >= 0")
+        check_positive(self, ("gap_s", "accel", "a_lat_max", "upstream_m", "max_decel",
+                              "foe_accel"), ("min_speed", "decide_margin_m"))
 
 
 @dataclass(frozen=True)

@@ -29,12 +29,13 @@ import heapq
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
+from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.network import (
     ROUTE_LENGTH_WEIGHT,
     Lane,
@@ -61,20 +62,6 @@ __all__ = [
     "reference_horizon",
     "speed_profile",
 ]
-
-
-def _check_positive(obj: Any, names: Sequence[str], allow_zero: Sequence[str] = ()) -> None:
-    """ValueError naming the first field of ``obj`` that is not a finite positive number."""
-    for f in fields(obj):
-        if f.name not in names and f.name not in allow_zero:
-            continue
-        value = getattr(obj, f.name)
-        ok = isinstance(value, int | float) and math.isfinite(value)
-        ok = ok and (value >= 0 if f.name in allow_zero else value > 0)
-        if not ok:
-            bound = ">= 0" if f.name in allow_zero else "> 0"
-            raise ValueError(f"{type(obj).__name__}.{f.name} must be a finite number {bound}, "
-                             f"got {value!r}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -108,7 +95,7 @@ class GraphConfig:
     """SUMO vehicle class whose lanes, connections and lane-change permissions are used."""
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("change_length", "min_change_length", "match_weight",
+        check_positive(self, ("change_length", "min_change_length", "match_weight",
                                "search_radius"), ("change_cost", "change_early_weight"))
         if self.min_change_length > self.change_length:
             raise ValueError(f"GraphConfig.min_change_length ({self.min_change_length}) must not "
@@ -489,7 +476,7 @@ class PathConfig:
     junction twice) lies far outside."""
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("sample_step", "min_knot_gap", "window"),
+        check_positive(self, ("sample_step", "min_knot_gap", "window"),
                         ("smoothing", "min_junction_length"))
 
 
@@ -797,7 +784,7 @@ class HorizonConfig:
     """Lateral acceleration allowed in curves [m/s^2]: v <= sqrt(a_lat_max / |curvature|)."""
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("a_max", "d_max", "a_lat_max"))
+        check_positive(self, ("a_max", "d_max", "a_lat_max"))
 
 
 _AT_GOAL = 0.01
@@ -904,7 +891,7 @@ class LaneLineConfig:
     most on the shipped maps."""
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
+        check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
         if not self.vclass:
             raise ValueError("LaneLineConfig.vclass must name a SUMO vehicle class")
 
