@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -148,3 +149,37 @@ def test_random_traffic_can_leave_the_lane_it_starts_in(name: str) -> None:
                 assert len(edges) == 1 or edges[1] in exits, (seed, vid, lane, edges[:2])
                 checked += 1
     assert checked > 30
+
+
+def test_moved_ego_gets_its_route_back_after_sumo_cut_it_short() -> None:
+    # Free placement maps the moved ego onto the nearest lane; on a lane off its route SUMO cuts
+    # the route down to that edge, and its cars would no longer know where the ego is going.
+    from udmc_sumo.experiments.episode import load_network, plan_route
+    from udmc_sumo.sim.ego import EGO_ID, Ego
+    from udmc_sumo.sim.session import SessionConfig, SumoSession
+
+    scenario = load_scenario("ml_acc")
+    network = load_network(scenario)
+    route = plan_route(scenario.in_map_frame(network.net_offset), network)
+    assert len(route.edges) >= 2
+    with SumoSession(SessionConfig(net_file=network.path, step_length=0.05)) as session:
+        ego = Ego(session, VehicleParams(), EgoMode.MOVED)
+        ego.insert(route, 5.0, 10.0)
+        session.step()
+        ego.on_inserted()
+        api = session.api
+        home = route.start_lane
+        other = next(lane for lane in network.lanes.values() if lane.is_vehicle_lane
+                     and not lane.is_internal and lane.edge_id not in route.edges)
+        for lane, s in ((other, 0.5 * other.length), (home, route.start_s + 10.0)):
+            x, y = lane.position(s, 0.0)
+            angle = 90.0 - math.degrees(lane.heading_at(s))
+            api.vehicle.moveToXY(EGO_ID, "", -1, x, y, angle, keepRoute=2)
+            session.step()
+            ego.sync_from_sumo()
+            if lane is other:
+                assert api.vehicle.getRoadID(EGO_ID) == other.edge_id
+                assert tuple(api.vehicle.getRoute(EGO_ID)) == (other.edge_id,)  # cut short
+        assert api.vehicle.getRoadID(EGO_ID) == home.edge_id
+        assert tuple(api.vehicle.getRoute(EGO_ID)) == tuple(route.edges)  # and set again
+        assert ego.route_restores == 1

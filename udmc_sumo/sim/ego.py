@@ -50,6 +50,9 @@ class Ego:
         self._state = np.zeros(6)
         self._accel = 0.0
         self.arrived = False
+        self._edges: tuple[str, ...] = ()
+        self.route_restores = 0
+        """Times SUMO had cut the moved ego's route short and it was set again."""
 
     # -- set-up -----------------------------------------------------------------------------
     def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
@@ -62,6 +65,7 @@ class Ego:
         api.vehicletype.setMaxSpeed(EGO_TYPE, target_speed)
         api.vehicletype.setColor(EGO_TYPE, (220, 30, 30, 255))
         api.route.add(ROUTE_ID, list(route.edges))
+        self._edges = tuple(route.edges)
         lane_index = route.start_lane.index
         # SUMO positions vehicles by the front bumper: the centre sits half a length behind.
         depart_pos = min(route.start_s + 0.5 * self.params.length, route.start_lane.length)
@@ -103,7 +107,11 @@ class Ego:
         return self._accel
 
     def sync_from_sumo(self) -> None:
-        """SUMO mode: SUMO moved the ego; read where it went (vy = 0: SUMO has no side slip)."""
+        """SUMO mode: SUMO moved the ego; read where it went (vy = 0: SUMO has no side slip).
+        Moved mode: give the ego back its route if SUMO's mapping cut it short."""
+        if self.mode is EgoMode.MOVED:
+            self._restore_route()
+            return
         if self.mode is not EgoMode.SUMO:
             return
         api = self.session.api
@@ -112,6 +120,21 @@ class Ego:
         speed = api.vehicle.getSpeed(EGO_ID)
         self._accel = api.vehicle.getAcceleration(EGO_ID)
         self._state = np.array([x, y, yaw, speed, 0.0, omega])
+
+    def _restore_route(self) -> None:
+        """Free placement maps the ego onto the nearest lane; inside a junction that may be a
+        junction lane of another link, and SUMO then cuts the ego's route down to that edge.
+        SUMO's cars judge the ego by the links of its route (SUMO issue #6140), so once the
+        ego is back on an edge of its own route, the rest of the route is set again."""
+        api = self.session.api
+        edge = api.vehicle.getRoadID(EGO_ID)
+        if edge not in self._edges:
+            return  # in a junction or off the route: nothing to anchor the route to
+        rest = self._edges[self._edges.index(edge):]
+        current = api.vehicle.getRoute(EGO_ID)
+        if tuple(current[api.vehicle.getRouteIndex(EGO_ID):]) != rest:
+            api.vehicle.setRoute(EGO_ID, list(rest))
+            self.route_restores += 1
 
     def apply(self, control: np.ndarray | None) -> None:
         """Moved mode: integrate one step with ``control`` and place the ego there."""
