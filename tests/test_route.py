@@ -437,6 +437,14 @@ def test_lane_lines_vpf_where_the_lane_runs_elsewhere(paths: dict[str, Reference
     assert steep.kind[0].tolist() == [2, 2, 0, 0]
 
 
+def test_paths_leave_the_start_and_reach_the_goal_along_their_lanes(
+        paths: dict[str, ReferencePath]) -> None:
+    for name, path in paths.items():
+        first, last = path.waypoints[0], path.waypoints[-1]
+        assert abs(wrap_angle(path.heading(0.0) - first.heading)) < 1e-3, name
+        assert abs(wrap_angle(path.heading(path.end_s) - last.heading)) < 1e-3, name
+
+
 def test_short_links_are_not_junctions(paths: dict[str, ReferencePath],
                                        nets: dict[str, RoadNetwork]) -> None:
     # mix_t_u joins its roads 2-5-4 directly (0.4-0.5 m links); sig_inter's lane sections meet
@@ -494,6 +502,9 @@ def test_town03_paper_routes(town03: tuple[RoadNetwork, LaneGraph, float], name:
                                                                              abs=0.05)
     lines = lane_lines(path, net, np.linspace(0.0, path.end_s, 40))
     assert (lines.kind[:, :2] > 0).all() and (lines.own_left > lines.own_right).all()
+    # The start is along the start lane, also where a lane change begins at once (sig_inter:
+    # its next knot is 23 m away, and a free spline end tilted the start by 28 deg).
+    assert abs(wrap_angle(path.heading(0.0) - wps[0].heading)) < 1e-3
 
 
 @pytest.mark.parametrize("name", ["town03_ml_acc", "town03_roundabout", "town03_sig_inter",

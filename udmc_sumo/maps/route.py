@@ -502,10 +502,15 @@ class ReferencePath:
             weight = np.ones(len(pts))
             weight[[0, -1]] = 1e3  # pin the start and the goal to their lane points
             pts = make_smoothing_spline(chord, pts, w=weight, lam=cfg.smoothing)(chord)
-        first = CubicSpline(chord, pts, axis=0)
+        # The path leaves the start and reaches the goal along their lanes: with free ends a
+        # lane change right after the start, whose next knot is 20 m away, tilted the start
+        # tangent by up to 28 deg (Town03 sig_inter). Unit tangents: s is near arc length.
+        ends = tuple((1, np.array([math.cos(w.heading), math.sin(w.heading)]))
+                     for w in (wps[0], wps[-1]))
+        first = CubicSpline(chord, pts, axis=0, bc_type=ends)
         # Refit on the spline's own arc length at the knots, so s is (very nearly) arc length.
         knots = np.concatenate([[0.0], np.cumsum(_arc_lengths(first, chord))])
-        self._spline = CubicSpline(knots, pts, axis=0)
+        self._spline = CubicSpline(knots, pts, axis=0, bc_type=ends)
         self.knot_xy = pts
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
@@ -887,8 +892,8 @@ class LaneLineConfig:
     is not where the path goes: some converted maps have a lane that overshoots the lane it
     connects to (Town03's road 66 runs 13 m past roads 53/54, the path cuts across). Lines
     measured off that strip would sit up to a metre inside the path's way, so the VPF around
-    the path replaces them, as in a junction [rad]. A lane change tilts the path by 9 deg at
-    most on the shipped maps."""
+    the path replaces them, as in a junction [rad]. A lane change tilts the path by 12 deg at
+    most on the shipped maps (Town03 sig_inter's, 3.5 m over 23 m)."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
