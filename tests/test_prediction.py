@@ -83,6 +83,9 @@ def test_every_predictor_gives_mean_and_std_of_every_state(name: str, kind: str)
     assert pred.predict(h, horizon=4).mean.shape == (3, 4, 3)
     empty = pred.predict(np.zeros((0, HISTORY_LEN, 5)))
     assert empty.mean.shape == (0, 10, 3)
+    # The mean alone (the UDMC Driver's default) is the same mean.
+    fast = pred.predict(h, with_std=False)
+    assert np.array_equal(fast.mean, p.mean) and fast.std.shape == p.std.shape
 
 
 def test_bad_input_is_refused_with_a_clear_message() -> None:

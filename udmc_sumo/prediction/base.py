@@ -90,10 +90,12 @@ class Predictor(Protocol):
     kind: PredictionKind
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
-                horizon: int = DEFAULT_HORIZON) -> Prediction:
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         """Predict ``horizon`` steps of ``dt`` seconds for every history in the batch.
 
-        ``histories``: ``(n, 15, 5)`` rows ``[x, y, yaw, vx, vy]``, oldest first.
+        ``histories``: ``(n, 15, 5)`` rows ``[x, y, yaw, vx, vy]``, oldest first. With
+        ``with_std=False`` a predictor may skip its uncertainty (``std`` is then NaN), for
+        callers that use the mean only.
         """
         ...
 

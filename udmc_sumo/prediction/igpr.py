@@ -191,10 +191,11 @@ class IGPRModel:
         """Standardised GP inputs of histories ``h`` (n, 15, 5)."""
         return (features(h, self.features) - self.x_mean) / self.x_scale
 
-    def predict_local(self, Z: np.ndarray, horizon: int | None = None
+    def predict_local(self, Z: np.ndarray, horizon: int | None = None, with_std: bool = True
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Mean and std ``(n, horizon, 3)`` of the deviation from the extrapolation for
-        standardised inputs ``Z`` (n, d), agent frame ``[lon, lat, dyaw]``."""
+        standardised inputs ``Z`` (n, d), agent frame ``[lon, lat, dyaw]``. Without
+        ``with_std`` the std is NaN: the variance's ``K P K^T`` is 85 % of the time."""
         k = self.horizon if horizon is None else horizon
         n = len(Z)
         Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
@@ -206,6 +207,14 @@ class IGPRModel:
         np.maximum(K, _LOG_KERNEL_FLOOR, out=K)
         np.exp(K, out=K)
         mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
+        if not with_std:
+            if self.uses_linear:
+                lin = Z @ self.X.T
+                for j, g in enumerate(self.groups):
+                    lin_row = g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]])
+                    mean[j] += lin_row @ self._alpha[j, :, :k]
+            nan = np.full((n, k, 3), np.nan)
+            return np.moveaxis(mean, 0, -1), nan
         var_f = np.empty((3, n))
         for j, g in enumerate(self.groups):
             Km = K[j, :, :len(g.inducing)]
@@ -242,7 +251,7 @@ class IGPRPredictor:
         return cls(load_model(Path(path)))
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
-                horizon: int = DEFAULT_HORIZON) -> Prediction:
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         m = self.model
         check_horizon(dt, horizon)
         if abs(dt - m.dt) > 1e-9:
@@ -254,7 +263,7 @@ class IGPRPredictor:
         if len(h) == 0:
             empty = np.zeros((0, horizon, 3))
             return Prediction(mean=empty, std=empty.copy(), dt=dt)
-        res_mean, res_std = m.predict_local(m.inputs(h), horizon)
+        res_mean, res_std = m.predict_local(m.inputs(h), horizon, with_std)
         local = res_mean + base_trajectory(h, m.features, m.dt, horizon)
         mean, std = to_world(h, local, res_std)
         return Prediction(mean=mean, std=std, dt=dt)

@@ -103,7 +103,7 @@ class ConstantVelocity:
         self.std = DEFAULT_STD[self.kind] if std is None else std
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
-                horizon: int = DEFAULT_HORIZON) -> Prediction:
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         h = check_histories(histories)
         check_horizon(dt, horizon)
         t = lead_times(dt, horizon)
@@ -127,7 +127,7 @@ class CTRV:
         self.std = DEFAULT_STD[self.kind] if std is None else std
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
-                horizon: int = DEFAULT_HORIZON) -> Prediction:
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         h = check_histories(histories, min_len=2)
         check_horizon(dt, horizon)
         t = lead_times(dt, horizon)
@@ -159,7 +159,7 @@ class Stationary:
         self.kind = PredictionKind.parse(kind)
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
-                horizon: int = DEFAULT_HORIZON) -> Prediction:
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         h = check_histories(histories)
         check_horizon(dt, horizon)
         mean = np.repeat(h[:, -1:, :3], horizon, axis=1)
