@@ -86,6 +86,29 @@ def test_when_an_oncoming_car_makes_the_ego_wait(sig_inter) -> None:
     assert not waits([car("near", "-2#1_0", at(30.0), yaw, 11.0)], v=9.0)
 
 
+def test_the_ego_does_not_wait_for_ever_or_where_it_cannot_stop(sig_inter) -> None:
+    net, _path, points = sig_inter
+    entry = points[0].entry_s
+    lane = net.lanes["-2#1_0"]
+    end = np.asarray(lane.position(lane.length, 0.0))
+    yaw = float(lane.heading_at(lane.length))
+    queued = car("queued", "-2#1_0", tuple(end - 3.0 * np.array([math.cos(yaw), math.sin(yaw)])),
+                 yaw, 0.0)
+    green, half = light("G" * 16), 2.4
+
+    def waits(s0, v0, standing=0.0, margin=0.0):
+        return must_yield(points, [queued], [green], net, s0, v0, half, 6.9,
+                          stop_margin=margin, standing_for=lambda i: standing) is not None
+
+    # A queued foe on green is about to start, until it has stood for the patience (4 s).
+    assert waits(entry - 10.0, 0.0, standing=1.0)
+    assert not waits(entry - 10.0, 0.0, standing=5.0)
+    # 4.4 m/s with the front 4.2 m before the entry: stopping at the entry takes 2.3 m/s^2,
+    # stopping 2 m before it (the stop margin) 4.4 m/s^2, more than max_decel: it goes on.
+    assert waits(entry - 6.6, 4.4)
+    assert not waits(entry - 6.6, 4.4, margin=2.0)
+
+
 def test_crossing_time() -> None:
     assert crossing_time(0.0, 5.0, 10.0, 2.0) == 0.0
     assert crossing_time(20.0, 10.0, 10.0, 2.0) == pytest.approx(2.0)

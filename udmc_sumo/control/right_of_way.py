@@ -18,14 +18,15 @@ Which foes are coming: none whose signal is red (the traffic light's state strin
 Observation), nor one braking to a stop before the junction. A moving foe arrives at its speed.
 A standing one is about to start (its light just turned green, the car ahead of it just left)
 and arrives as if accelerating at ``foe_accel``, unless the ego's link has priority over it too
-(SUMO lets two links yield to each other, and decides by who came first): then it is waiting for
-the ego, and waiting for it in turn would be a deadlock.
+(SUMO lets two links yield to each other, and decides by who came first), or it has stood for
+``standing_patience_s``: then it waits for the ego or for something else, and waiting for it in
+turn would be a deadlock.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,10 +60,14 @@ class RightOfWayConfig:
     """The ego yields only while it can stop before the entry with this [m/s^2]."""
     decide_margin_m: float = 15.0
     """The ego starts deciding this far before its stopping distance at ``max_decel`` / 2."""
+    standing_patience_s: float = 4.0
+    """A foe with priority that has stood this long on green is not about to start: it waits
+    for something, perhaps for the ego, and waiting for it in turn would never end [s]."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("gap_s", "accel", "a_lat_max", "upstream_m", "max_decel",
-                              "foe_accel"), ("min_speed", "decide_margin_m"))
+                              "foe_accel", "standing_patience_s"),
+                       ("min_speed", "decide_margin_m"))
 
 
 @dataclass(frozen=True)
@@ -177,8 +182,14 @@ def crossing_time(distance: float, v0: float, v_max: float, accel: float) -> flo
 def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
                lights: Iterable[TrafficLight], network: RoadNetwork, s0: float, v0: float,
                half_length: float, target_speed: float,
-               config: RightOfWayConfig = RightOfWayConfig()) -> YieldPoint | None:
-    """The junction the ego must wait at now, if any (only the next one ahead is judged)."""
+               config: RightOfWayConfig = RightOfWayConfig(), *, stop_margin: float = 0.0,
+               standing_for: Callable[[str], float] = lambda agent_id: 0.0,
+               ) -> YieldPoint | None:
+    """The junction the ego must wait at now, if any (only the next one ahead is judged).
+
+    ``stop_margin``: the ego would stop its front this far before the entry [m];
+    ``standing_for(agent_id)``: how long that vehicle has stood [s].
+    """
     front = s0 + half_length
     nxt = next((p for p in points if p.entry_s > front), None)
     if nxt is None:
@@ -186,8 +197,10 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
     dist = nxt.entry_s - front
     if dist > v0 * v0 / config.max_decel + config.decide_margin_m:
         return None  # too far to decide yet
-    if v0 * v0 > 2.0 * config.max_decel * dist:
-        return None  # committed: cannot stop before the entry
+    if v0 * v0 > 2.0 * config.max_decel * max(dist - stop_margin, 0.0):
+        # Committed: it cannot stop where it would wait (the light turned green just before
+        # the line, say). Braking anyway left it across the entry, steered off its lane.
+        return None
     clear = crossing_time(nxt.exit_s - s0 + half_length, v0, min(target_speed, nxt.v_cross),
                           config.accel)
     signals = {light.tls_id: light.signals for light in lights}
@@ -200,8 +213,9 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
             if moving:
                 return nxt
             continue
-        if not moving and not foe.strict:
-            continue  # waiting for the ego (mutual yield)
+        if not moving and (not foe.strict
+                           or standing_for(a.id) >= config.standing_patience_s):
+            continue  # waiting for the ego (mutual yield), or for something else
         lane = network.lanes.get(a.lane_id)
         if lane is None:
             continue

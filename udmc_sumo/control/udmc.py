@@ -109,6 +109,7 @@ class UDMCDriver:
         self.path = ReferencePath.from_route(context.network, route)
         self.yield_points = (() if cfg.right_of_way is None else
                              yield_points(self.path, context.network, cfg.right_of_way))
+        self._standing_since: dict[str, float] = {}
         self._s: float | None = None
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
@@ -275,7 +276,8 @@ class UDMCDriver:
                         cfg.vehicle_radius, k)
         if vehicles:
             pred = self.predictors["vehicle"].predict(np.stack([a.history for a in vehicles]),
-                                                      dt=c.dt, horizon=n)
+                                                      dt=c.dt, horizon=n,
+                                                      with_std=cfg.uncertainty_aware)
             for i, a in enumerate(vehicles):
                 m = pred.mean[i]
                 out["veh"][i] = m.ravel()
@@ -292,7 +294,8 @@ class UDMCDriver:
         persons = near(obs.persons(), cfg.pedestrian_radius, q)
         if persons:
             pred = self.predictors["pedestrian"].predict(np.stack([a.history for a in persons]),
-                                                         dt=c.dt, horizon=n)
+                                                         dt=c.dt, horizon=n,
+                                                         with_std=cfg.uncertainty_aware)
             for i, a in enumerate(persons):
                 out["ped"][i] = pred.mean[i, :, :2].ravel()
                 infl = float(np.max(pred.std[i, :, :2])) if cfg.uncertainty_aware else 0.0
@@ -340,8 +343,17 @@ class UDMCDriver:
         if cfg is None or not self.yield_points:
             return tl, None
         front = 0.5 * self.context.vehicle.length
-        point = must_yield(self.yield_points, obs.vehicles(), obs.lights, self.context.network,
-                           s0, float(obs.ego[3]), front, self.context.target_speed, cfg)
+        vehicles = obs.vehicles()
+        standing = self._standing_since
+        for gone in set(standing) - {a.id for a in vehicles if a.speed < cfg.min_speed}:
+            del standing[gone]
+        for a in vehicles:
+            if a.speed < cfg.min_speed:
+                standing.setdefault(a.id, obs.time)
+        point = must_yield(self.yield_points, vehicles, obs.lights, self.context.network,
+                           s0, float(obs.ego[3]), front, self.context.target_speed, cfg,
+                           stop_margin=self.config.stop_margin,
+                           standing_for=lambda i: obs.time - standing.get(i, obs.time))
         if point is None:
             return tl, None
         line_s = point.entry_s
