@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from udmc_sumo.maps.carla_frame import read_net_offset
-from udmc_sumo.maps.network import Lane, Marking, RoadNetwork
+from udmc_sumo.maps.network import Lane, LaneMatch, Marking, RoadNetwork
 from udmc_sumo.maps.opendrive import convert
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
@@ -245,3 +245,18 @@ def test_junction_areas(tls_net: RoadNetwork, net: RoadNetwork) -> None:
     assert tls_net.junction_at((500 + ox, 500 + oy)) == "C"
     assert tls_net.junction_at((450 + ox, 500 + oy)) is None
     assert net.net_offset == (0.0, 0.0)
+
+
+
+def test_a_point_on_the_seam_between_two_lanes_is_on_the_road(net: RoadNetwork) -> None:
+    # SUMO lengths are the shapes' rounded to 0.01 m. On Town03 (junction 786 into road 57) a
+    # point exactly at the hand-over came out at s = -1e-12 on the next lane and at 6.913 on
+    # the junction lane of length 6.91: on neither, so the metrics called it off-road.
+    lane = next(ln for ln in net.lanes.values() if ln.is_vehicle_lane and not ln.is_internal)
+    on = LaneMatch(lane=lane, s=-1e-12, r=0.2, distance=0.2, heading_error=None)
+    assert on.inside
+    assert LaneMatch(lane=lane, s=lane.length + 0.003, r=0.2, distance=0.2,
+                     heading_error=None).inside
+    assert not LaneMatch(lane=lane, s=-0.5, r=0.2, distance=0.5, heading_error=None).inside
+    assert not LaneMatch(lane=lane, s=1.0, r=0.6 * lane.width, distance=2.0,
+                         heading_error=None).inside

@@ -248,6 +248,10 @@ class Lane:
 # ------------------------------------------------------------------------------------------
 # Results
 # ------------------------------------------------------------------------------------------
+SEAM_TOLERANCE = 0.05
+"""How far past a lane's ends a point still counts as on it [m]."""
+
+
 @dataclass(frozen=True)
 class LaneMatch:
     lane: Lane
@@ -260,8 +264,14 @@ class LaneMatch:
 
     @property
     def inside(self) -> bool:
-        """The point lies on the lane's surface (within its width, between its ends)."""
-        return abs(self.r) <= 0.5 * self.lane.width and 0.0 <= self.s <= self.lane.length
+        """The point lies on the lane's surface (within its width, between its ends).
+
+        The ends get ``SEAM_TOLERANCE``: where one lane ends and the next begins, a point on
+        the seam came out at s = -1e-12 on one and 6.913 on the other, whose SUMO length (the
+        shape's, rounded to 0.01 m) is 6.91: on neither, i.e. off the road.
+        """
+        return (abs(self.r) <= 0.5 * self.lane.width
+                and -SEAM_TOLERANCE <= self.s <= self.lane.length + SEAM_TOLERANCE)
 
     @property
     def score(self) -> float:
