@@ -402,10 +402,16 @@ def test_lane_lines_turn_vpf_locks_the_turning_lane(paths: dict[str, ReferencePa
     assert lines.turn.tolist() == [0, 0, 1, 1]
     unlocked = lane_lines(path, net, s, config=LaneLineConfig(turn_lookahead=0.0))
     assert unlocked.kind[:, 1].tolist() == [1, 1, 1, 1]
-    # No lock while the lane change into the turning lane is still ahead.
-    change_start = path.lane_change_spans[0][0]
+    # No lock while the lane change into the turning lane is still ahead ...
+    change_start, change_end = path.lane_change_spans[-1]
     far = LaneLineConfig(turn_lookahead=entry - change_start + 5.0)
     assert lane_lines(path, net, [change_start + 1.0], config=far).turn.tolist() == [0]
+    # ... but once the path is on the turning lane, also while it finishes the change.
+    approach = path.road_lane_at(entry - 1.0)
+    on = next(float(x) for x in np.linspace(change_start, change_end, 50)
+              if path.road_lane_at(float(x)) is approach)
+    assert on < change_end
+    assert lane_lines(path, net, [on], config=far).turn.tolist() == [1]
 
 
 def test_lane_lines_vpf_inside_junctions(paths: dict[str, ReferencePath],

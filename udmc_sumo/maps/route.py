@@ -686,7 +686,8 @@ class ReferencePath:
     def turn_ahead(self, s: float, lookahead: float, min_angle: float,
                    network: RoadNetwork | None = None) -> int:
         """+1 (left) / -1 (right) when the next junction begins within ``lookahead`` [m] after
-        ``s``, the path turns there and no lane change is left before it; else 0.
+        ``s``, the path turns there and it is already on the lane it turns from (no lane
+        change left before it, or the path at ``s`` is past the middle of the last one); else 0.
 
         The turn is SUMO's direction of the connection the path takes (``l``/``L``/``t`` left,
         ``r``/``R`` right; netconvert derives it from the whole junction, so going round a
@@ -698,8 +699,12 @@ class ReferencePath:
                 continue
             if entry - s > lookahead:
                 return 0
-            if any(b > s and a < entry for a, b in self.lane_change_spans):
-                return 0  # still to change into the turning lane: do not lock this one
+            if (any(b > s and a < entry for a, b in self.lane_change_spans)
+                    and self.road_lane_at(s) is not self._knot_lanes[knot - 1]):
+                # Still to change into the turning lane: do not lock this one. Once on it,
+                # lock it even while the path finishes the change (Town03 sig_inter changes
+                # lanes up to 2 m before the junction; unlocked, the ego was pushed back out).
+                return 0
             key = (k, network is not None, min_angle)
             if key not in self._turns:
                 self._turns[key] = self._turn(exit_s, entry, knot, min_angle, network)
