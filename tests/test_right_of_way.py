@@ -37,6 +37,14 @@ def car(ident: str, lane_id: str, xy: tuple[float, float], yaw: float, speed: fl
                  history=np.tile(row, (15, 1)), lane_id=lane_id)
 
 
+def before_the_junction(net, lane_id: str, d: float) -> tuple[tuple[float, float], float]:
+    """Position ``d`` metres before the end of ``lane_id``, and the lane's heading there."""
+    lane = net.lanes[lane_id]
+    yaw = float(lane.heading_at(lane.length))
+    end = np.asarray(lane.position(lane.length, 0.0))
+    return tuple(end - d * np.array([math.cos(yaw), math.sin(yaw)])), yaw
+
+
 def light(signals: str) -> TrafficLight:
     return TrafficLight(tls_id="100", link_index=8, state=LightState.GREEN, distance=10.0,
                         stop_line=np.zeros(3), signals=signals)
@@ -60,10 +68,11 @@ def test_permissive_left_turn_yields_to_oncoming_straight_traffic(sig_inter) -> 
 def test_when_an_oncoming_car_makes_the_ego_wait(sig_inter) -> None:
     net, _path, points = sig_inter
     entry = points[0].entry_s
-    lane = net.lanes["-2#1_0"]
-    end = np.asarray(lane.position(lane.length, 0.0))
-    yaw = float(lane.heading_at(lane.length))
-    at = lambda d: tuple(end - d * np.array([math.cos(yaw), math.sin(yaw)]))  # noqa: E731
+    yaw = before_the_junction(net, "-2#1_0", 0.0)[1]
+
+    def at(d: float) -> tuple[float, float]:
+        return before_the_junction(net, "-2#1_0", d)[0]
+
     green = light("G" * 16)
     s0, half = entry - 10.0, 2.4  # the ego's front 7.6 m before the junction, at 3 m/s
 
@@ -89,11 +98,8 @@ def test_when_an_oncoming_car_makes_the_ego_wait(sig_inter) -> None:
 def test_the_ego_does_not_wait_for_ever_or_where_it_cannot_stop(sig_inter) -> None:
     net, _path, points = sig_inter
     entry = points[0].entry_s
-    lane = net.lanes["-2#1_0"]
-    end = np.asarray(lane.position(lane.length, 0.0))
-    yaw = float(lane.heading_at(lane.length))
-    queued = car("queued", "-2#1_0", tuple(end - 3.0 * np.array([math.cos(yaw), math.sin(yaw)])),
-                 yaw, 0.0)
+    xy, yaw = before_the_junction(net, "-2#1_0", 3.0)
+    queued = car("queued", "-2#1_0", xy, yaw, 0.0)
     green, half = light("G" * 16), 2.4
 
     def waits(s0, v0, standing=0.0, margin=0.0):

@@ -207,26 +207,22 @@ class IGPRModel:
         np.maximum(K, _LOG_KERNEL_FLOOR, out=K)
         np.exp(K, out=K)
         mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
-        if not with_std:
-            if self.uses_linear:
-                lin = Z @ self.X.T
-                for j, g in enumerate(self.groups):
-                    lin_row = g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]])
-                    mean[j] += lin_row @ self._alpha[j, :, :k]
-            nan = np.full((n, k, 3), np.nan)
-            return np.moveaxis(mean, 0, -1), nan
-        var_f = np.empty((3, n))
-        for j, g in enumerate(self.groups):
-            Km = K[j, :, :len(g.inducing)]
-            var_f[j] = g.amp2 - np.einsum("ij,ij->i", Km @ g.P, Km)
+        lin_rows: list[np.ndarray] = []
         if self.uses_linear:
             lin = Z @ self.X.T
             for j, g in enumerate(self.groups):
-                lin_row = g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]])
-                Km = K[j, :, :len(g.inducing)] + lin_row[:, :len(g.inducing)]
-                mean[j] += lin_row @ self._alpha[j, :, :k]
+                lin_rows.append(g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]]))
+                mean[j] += lin_rows[j] @ self._alpha[j, :, :k]
+        if not with_std:
+            return np.moveaxis(mean, 0, -1), np.full((n, k, 3), np.nan)
+        var_f = np.empty((3, n))
+        for j, g in enumerate(self.groups):
+            Km = K[j, :, :len(g.inducing)]
+            kqq: float | np.ndarray = g.amp2
+            if lin_rows:
+                Km = Km + lin_rows[j][:, :len(g.inducing)]
                 kqq = g.amp2 + g.lin_amp2 * (g.lin_sigma0**2 + np.sum(Z**2, axis=1))
-                var_f[j] = kqq - np.einsum("ij,ij->i", Km @ g.P, Km)
+            var_f[j] = kqq - np.einsum("ij,ij->i", Km @ g.P, Km)
         sd = np.sqrt(np.maximum(var_f, 0.0) + self._noise[:, None])  # (3, n)
         std = sd[:, :, None] * self._y_std[:, None, :k]
         return np.moveaxis(mean, 0, -1), np.moveaxis(std, 0, -1)
