@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from udmc_sumo.facts import StepFacts
 from udmc_sumo.metrics.config import MetricsConfig
 from udmc_sumo.metrics.events import Detail, EventTracker
-from udmc_sumo.metrics.facts import StepFacts
 from udmc_sumo.metrics.geometry import distances, overlaps, rectangles
 from udmc_sumo.observation import AgentKind, Observation
 

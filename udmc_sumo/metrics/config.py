@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from udmc_sumo.metrics.facts import DEFAULT_CAUSE_RANGE, DEFAULT_LEADER_RANGE
+from udmc_sumo.facts import DEFAULT_CAUSE_RANGE, DEFAULT_LEADER_RANGE
 
 
 @dataclass(frozen=True)

@@ -24,11 +24,11 @@ from typing import Any
 
 from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command
+from udmc_sumo.facts import StepFacts
 from udmc_sumo.maps.network import RoadNetwork, Route
 from udmc_sumo.metrics.collisions import CollisionMonitor
 from udmc_sumo.metrics.comfort import ComfortMonitor
 from udmc_sumo.metrics.config import MetricsConfig
-from udmc_sumo.metrics.facts import StepFacts
 from udmc_sumo.metrics.geometry import rectangle
 from udmc_sumo.metrics.impolite import ImpoliteMonitor
 from udmc_sumo.metrics.rules import RuleMonitor

@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
+from udmc_sumo.facts import StepFacts
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.metrics.config import MetricsConfig
 from udmc_sumo.metrics.events import Detail, EventTracker
-from udmc_sumo.metrics.facts import StepFacts
 from udmc_sumo.observation import Agent, Observation
 
 

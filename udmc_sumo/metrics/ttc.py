@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from udmc_sumo.facts import StepFacts
 from udmc_sumo.metrics.config import MetricsConfig
-from udmc_sumo.metrics.facts import StepFacts
 from udmc_sumo.observation import Observation
 
 _CLOSING_EPS = 1e-6

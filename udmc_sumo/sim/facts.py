@@ -1,4 +1,4 @@
-"""SUMO facts for the metrics (``udmc_sumo.metrics.facts.StepFacts``), read once per step.
+"""SUMO facts for the metrics (``udmc_sumo.facts.StepFacts``), read once per step.
 
 Kept cheap: only the vehicles already in the Observation (within its radius) are queried, with
 one ``getLeader`` each, and ``getNextTLS`` only for those that are slowing down.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from udmc_sumo.metrics.facts import (
+from udmc_sumo.facts import (
     DEFAULT_CAUSE_RANGE,
     DEFAULT_LEADER_RANGE,
     StepFacts,

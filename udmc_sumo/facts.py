@@ -1,7 +1,9 @@
-"""What the metrics need from SUMO beyond the ``Observation``: plain data, no libsumo.
+"""What the metrics need from SUMO beyond the ``Observation``: the ``StepFacts`` contract.
 
-``udmc_sumo.sim.facts.collect_facts`` fills a ``StepFacts`` once per control step, right after the
-Observation of the same step; the metrics read only these two (and the Driver's ``Command``).
+Plain data, no libsumo. ``udmc_sumo.sim.facts.collect_facts`` fills a ``StepFacts`` once per
+control step, right after the Observation of the same step; the metrics read only these two (and
+the Driver's ``Command``). It sits beside ``observation.py`` so that ``sim/`` (which writes it)
+and ``metrics/`` (which reads it) both import it and neither imports the other.
 """
 
 from __future__ import annotations
