@@ -29,8 +29,9 @@ from udmc_sumo.metrics.geometry import (
 )
 from udmc_sumo.metrics.timing import TimingMonitor
 from udmc_sumo.metrics.ttc import time_to_collision
-from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind, Observation
+from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind, LightState, Observation
 from udmc_sumo.scenario import load_scenario
+from udmc_sumo.sim.convert import link_states_from_sumo
 from udmc_sumo.sumo_install import sumo_binary
 
 DT = 0.05
@@ -259,10 +260,10 @@ def test_solid_line_between_same_direction_lanes(sig_inter) -> None:
     assert broken.summary()["rule_violations"] == 0
 
 
-def _tls(link_state: str, link: int = 10, n: int = 12) -> dict[str, str]:
+def _tls(link_state: str, link: int = 10, n: int = 12) -> dict[str, tuple[LightState, ...]]:
     state = ["r"] * n
     state[link] = link_state
-    return {"100": "".join(state)}
+    return {"100": link_states_from_sumo("".join(state))}
 
 
 @pytest.mark.parametrize(("state", "violations"), [("r", 1), ("u", 1), ("y", 0), ("G", 0)])

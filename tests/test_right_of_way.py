@@ -17,6 +17,7 @@ from udmc_sumo.experiments.episode import load_network, plan_route
 from udmc_sumo.maps.route import ReferencePath
 from udmc_sumo.observation import Agent, AgentKind, LightState, TrafficLight
 from udmc_sumo.scenario import load_scenario
+from udmc_sumo.sim.convert import link_states_from_sumo
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +47,9 @@ def before_the_junction(net, lane_id: str, d: float) -> tuple[tuple[float, float
 
 
 def light(signals: str) -> TrafficLight:
+    """Traffic light 100 as the Observer reports it when SUMO's state string is ``signals``."""
     return TrafficLight(tls_id="100", link_index=8, state=LightState.GREEN, distance=10.0,
-                        stop_line=np.zeros(3), signals=signals)
+                        stop_line=np.zeros(3), link_states=link_states_from_sumo(signals))
 
 
 def test_permissive_left_turn_yields_to_oncoming_straight_traffic(sig_inter) -> None:

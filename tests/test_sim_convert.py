@@ -2,9 +2,12 @@ import math
 
 import pytest
 
+from udmc_sumo.observation import LightState
 from udmc_sumo.sim.convert import (
     centre_from_front,
     front_from_centre,
+    light_state_from_sumo,
+    link_states_from_sumo,
     sumo_from_yaw,
     wrap_angle,
     yaw_from_sumo,
@@ -30,3 +33,20 @@ def test_front_bumper_and_centre_round_trip() -> None:
     fx, fy = front_from_centre(10.0, 5.0, math.pi / 2, 4.0)
     assert (fx, fy) == pytest.approx((10.0, 7.0))
     assert centre_from_front(fx, fy, math.pi / 2, 4.0) == pytest.approx((10.0, 5.0))
+
+
+@pytest.mark.parametrize(("char", "state"), [
+    ("r", LightState.RED), ("R", LightState.RED), ("u", LightState.RED),  # u: red-yellow
+    ("y", LightState.YELLOW), ("Y", LightState.YELLOW),
+    ("G", LightState.GREEN), ("g", LightState.GREEN), ("s", LightState.GREEN),
+    ("o", LightState.OFF), ("O", LightState.OFF),
+])
+def test_each_sumo_signal_character(char: str, state: LightState) -> None:
+    assert light_state_from_sumo(char) is state
+
+
+def test_signal_string_decodes_per_link_index() -> None:
+    states = link_states_from_sumo("GgruyO")
+    assert states == (LightState.GREEN, LightState.GREEN, LightState.RED, LightState.RED,
+                      LightState.YELLOW, LightState.OFF)
+    assert link_states_from_sumo("") == ()

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import NamedTuple
 
+from udmc_sumo.observation import LightState
+
 DEFAULT_LEADER_RANGE = 45.0
 """Look-ahead for the ego's leader [m]: the authors' lead-vehicle detection range
 (``_vehicle_obstacle_detected(..., 45 m)``), which decides the paper's TTC "valid %"."""
@@ -55,8 +57,8 @@ class StepFacts:
     is not green (red or yellow), for observed vehicles that are slowing down; a reason to brake
     that is not the ego."""
     sumo_collisions: tuple[SumoContact, ...] = ()
-    tls_states: Mapping[str, str] = field(default_factory=dict)
-    """Traffic light id -> SUMO's signal state string (one character per link)."""
+    tls_states: Mapping[str, tuple[LightState, ...]] = field(default_factory=dict)
+    """Traffic light id -> what it shows each of its links, indexed by link index."""
 
     def __post_init__(self) -> None:
         # Facts are shared read-only between the metric modules.

@@ -26,21 +26,15 @@ class AgentKind(StrEnum):
 
 
 class LightState(StrEnum):
+    """What a signal shows one link (``sim.convert.link_states_from_sumo`` decodes SUMO's)."""
+
     RED = "red"
+    """Stop; also red-yellow, which comes before green."""
     YELLOW = "yellow"
     GREEN = "green"
+    """Go, with or without priority over the links in conflict."""
     OFF = "off"
-
-    @classmethod
-    def from_sumo(cls, char: str) -> LightState:
-        """Map one character of a SUMO signal state string."""
-        if char in "rRu":
-            return cls.RED
-        if char in "yY":
-            return cls.YELLOW
-        if char in "gGs":
-            return cls.GREEN
-        return cls.OFF
+    """No signal: the junction's own right of way applies."""
 
 
 @dataclass(frozen=True)
@@ -76,9 +70,9 @@ class TrafficLight:
     """Distance along the route from the ego's front to the stop line [m]."""
     stop_line: np.ndarray
     """``[x, y, heading]`` of the stop line's centre on the ego's approach lane."""
-    signals: str = ""
-    """SUMO's state string of every link of this traffic light (``rrGg...``, indexed by link
-    index): what the other approaches are shown, e.g. whether oncoming traffic has green."""
+    link_states: tuple[LightState, ...] = ()
+    """What this traffic light shows each of its links, indexed by link index: what the other
+    approaches are shown, e.g. whether oncoming traffic has green."""
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ junction's curve speed). A foe that arrives before the ego has cleared the junct
 a reference stop, as for a red light. Once the ego cannot stop before the entry with
 ``max_decel`` it is committed and goes on.
 
-Which foes are coming: none whose signal is red (the traffic light's state string is in the
+Which foes are coming: none whose signal is red (every link's light state is in the
 Observation), nor one braking to a stop before the junction. A moving foe arrives at its speed.
 A standing one is about to start (its light just turned green, the car ahead of it just left)
 and arrives as if accelerating at ``foe_accel``, unless the ego's link has priority over it too
@@ -35,11 +35,10 @@ import numpy as np
 from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.route import ReferencePath
-from udmc_sumo.observation import Agent, TrafficLight
+from udmc_sumo.observation import Agent, LightState, TrafficLight
 
 _IN_JUNCTION = -1.0
 """``FoeLane.offset`` of a foe's junction lane: its vehicles are crossing."""
-_RED = frozenset("rRu")
 
 
 @dataclass(frozen=True)
@@ -203,7 +202,7 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
         return None
     clear = crossing_time(nxt.exit_s - s0 + half_length, v0, min(target_speed, nxt.v_cross),
                           config.accel)
-    signals = {light.tls_id: light.signals for light in lights}
+    signals = {light.tls_id: light.link_states for light in lights}
     for a in vehicles:
         foe = nxt.foe_lanes.get(a.lane_id)
         if foe is None or not _live(foe, signals):
@@ -232,10 +231,10 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
     return None
 
 
-def _live(foe: FoeLane, signals: Mapping[str, str]) -> bool:
+def _live(foe: FoeLane, signals: Mapping[str, tuple[LightState, ...]]) -> bool:
     """May a vehicle on this lane enter the junction now (not every one of its links red)?"""
     for tls, index in foe.links:
-        state = signals.get(tls, "") if tls else ""
-        if not tls or not 0 <= index < len(state) or state[index] not in _RED:
+        states = signals.get(tls, ()) if tls else ()
+        if not tls or not 0 <= index < len(states) or states[index] is not LightState.RED:
             return True
     return False

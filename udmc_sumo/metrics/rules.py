@@ -24,7 +24,7 @@ and ``lr`` behind the centre, at the body's sides). Four kinds of violation are 
 ``red_light``
     The ego's front bumper passes a stop line (from before it to at or beyond it, within the stop
     line's width, heading within 90 deg of the lane) while the signal of the link the ego takes was
-    red (SUMO ``r``, ``R`` or red-yellow ``u``) at the step before the crossing, i.e. what the
+    red (``LightState.RED``, red-yellow included) at the step before the crossing, i.e. what the
     Driver saw when it decided to go on. Entering on yellow is allowed, whatever the light shows
     once the ego is in the junction. The link is the one from the stop line's lane to the next edge
     of the ego's route; off the route (no such link), the most permissive link of that lane
@@ -95,7 +95,7 @@ class RuleMonitor:
         self._home: Lane | None = None
         self._came_from: Lane | None = None
         self._prev_front: np.ndarray | None = None
-        self._prev_tls: dict[str, str] = {}
+        self._prev_tls: dict[str, tuple[LightState, ...]] = {}
         self._wrong_way_cos = math.cos(math.radians(config.wrong_way_heading_deg))
         merge = config.event_merge_s
         self.marking = EventTracker("marking", dt, merge, _union_points)
@@ -255,15 +255,15 @@ class RuleMonitor:
                     "speed_mps": round(float(obs.ego[3]), 3)}}, other=lambda k: k[0])
         return crossed_red
 
-    def _link_state(self, g: _StopGroup, tls: dict[str, str]) -> tuple[LightState, StopLine]:
+    def _link_state(self, g: _StopGroup, tls: dict[str, tuple[LightState, ...]]
+                    ) -> tuple[LightState, StopLine]:
         """State of the link the ego takes at stop line ``g`` (see the module docstring)."""
         nxt = self._next_edge.get(g.edge_id)
         links = [sl for sl in g.links if sl.to_lane.rsplit("_", 1)[0] == nxt] or list(g.links)
 
         def state(sl: StopLine) -> LightState:
-            s = tls.get(sl.tls_id, "")
-            return LightState.from_sumo(s[sl.link_index]) if sl.link_index < len(s) \
-                else LightState.OFF
+            states = tls.get(sl.tls_id, ())
+            return states[sl.link_index] if sl.link_index < len(states) else LightState.OFF
 
         best = min(links, key=lambda sl: _PERMISSIVE[state(sl)])
         return state(best), best

@@ -15,6 +15,7 @@ from udmc_sumo.facts import (
     SumoContact,
 )
 from udmc_sumo.observation import LightState
+from udmc_sumo.sim.convert import light_state_from_sumo, link_states_from_sumo
 from udmc_sumo.sim.ego import EGO_ID
 
 if TYPE_CHECKING:
@@ -51,7 +52,7 @@ def collect_facts(session: SumoSession, observation: Observation, *,
             leader_of[agent.id] = found
         if agent.accel < 0.0:
             for _tls, _link, dist, state in api.vehicle.getNextTLS(agent.id):
-                if LightState.from_sumo(state) in (LightState.RED, LightState.YELLOW):
+                if light_state_from_sumo(state) in (LightState.RED, LightState.YELLOW):
                     signal_stop_of[agent.id] = float(dist)
                     break
     contacts = []
@@ -70,5 +71,6 @@ def collect_facts(session: SumoSession, observation: Observation, *,
         leader_of=leader_of,
         signal_stop_of=signal_stop_of,
         sumo_collisions=tuple(contacts),
-        tls_states={tid: tls.getRedYellowGreenState(tid) for tid in tls.getIDList()},
+        tls_states={tid: link_states_from_sumo(tls.getRedYellowGreenState(tid))
+                    for tid in tls.getIDList()},
     )

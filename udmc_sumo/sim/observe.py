@@ -15,11 +15,15 @@ from udmc_sumo.observation import (
     Agent,
     AgentKind,
     LaneContext,
-    LightState,
     Observation,
     TrafficLight,
 )
-from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
+from udmc_sumo.sim.convert import (
+    centre_from_front,
+    light_state_from_sumo,
+    link_states_from_sumo,
+    yaw_from_sumo,
+)
 from udmc_sumo.sim.ego import EGO_ID
 
 if TYPE_CHECKING:
@@ -142,9 +146,9 @@ class Observer:
             pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
                     else np.full(3, np.nan))
             out.append(TrafficLight(tls_id=tls_id, link_index=int(link_index),
-                                    state=LightState.from_sumo(state), distance=float(dist),
-                                    stop_line=pose,
-                                    signals=api.trafficlight.getRedYellowGreenState(tls_id)))
+                                    state=light_state_from_sumo(state), distance=float(dist),
+                                    stop_line=pose, link_states=link_states_from_sumo(
+                                        api.trafficlight.getRedYellowGreenState(tls_id))))
         return tuple(out)
 
     def _lane_context(self, ego: np.ndarray) -> LaneContext | None:
