@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from udmc_sumo.checks import check_positive, check_range
 from udmc_sumo.facts import DEFAULT_CAUSE_RANGE, DEFAULT_LEADER_RANGE
 
 
@@ -34,18 +35,10 @@ class MetricsConfig:
     [deg] (and it is on no lane of its own direction)."""
 
     def __post_init__(self) -> None:
-        for name in ("ttc_threshold_s", "leader_range_m", "impolite_decel_mps2",
-                     "impolite_range_m", "cause_range_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"MetricsConfig.{name} must be positive, got "
-                                 f"{getattr(self, name)!r}")
-        if self.event_merge_s < 0:
-            raise ValueError(f"MetricsConfig.event_merge_s must be >= 0, got {self.event_merge_s}")
-        if self.marking_tolerance_m < 0:
-            raise ValueError("MetricsConfig.marking_tolerance_m must be >= 0, got "
-                             f"{self.marking_tolerance_m}")
-        if not 90.0 <= self.wrong_way_heading_deg <= 180.0:
-            raise ValueError("MetricsConfig.wrong_way_heading_deg must be in [90, 180], got "
-                             f"{self.wrong_way_heading_deg}")
+        check_positive(self, ("ttc_threshold_s", "leader_range_m", "impolite_decel_mps2",
+                              "impolite_range_m", "cause_range_m"),
+                       ("event_merge_s", "marking_tolerance_m"))
+        check_range(self, "wrong_way_heading_deg", 90.0, 180.0)
         if self.cause_range_m < self.impolite_range_m:
-            raise ValueError("MetricsConfig.cause_range_m must be >= impolite_range_m")
+            raise ValueError(f"MetricsConfig.cause_range_m must be >= impolite_range_m "
+                             f"({self.impolite_range_m}), got {self.cause_range_m!r}")

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from udmc_sumo.checks import check_positive
 from udmc_sumo.observation import (
     HISTORY_LEN,
     Agent,
@@ -37,15 +38,15 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ObserverConfig:
     radius: float = 50.0
-    """Agents within this distance of the ego's centre are observed [m] (the paper's r_p)."""
+    """Agents within this distance of the ego's centre are observed [m] (the paper's r_p); > 0."""
     history_margin: float = 30.0
-    """Histories are kept this much farther out, so an agent entering the radius has a full one."""
+    """Histories are kept this much farther out, so an agent entering the radius has a full one
+    [m]; >= 0."""
     lights_ahead: float = 150.0
-    """Signals farther ahead along the route than this are not reported [m]."""
+    """Signals farther ahead along the route than this are not reported [m]; > 0."""
 
     def __post_init__(self) -> None:
-        if self.radius <= 0 or self.history_margin < 0:
-            raise ValueError("radius must be positive and history_margin non-negative")
+        check_positive(self, ("radius", "lights_ahead"), ("history_margin",))
 
 
 class Observer:

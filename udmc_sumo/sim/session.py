@@ -16,6 +16,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from udmc_sumo.checks import check_positive, check_range
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
 log = logging.getLogger(__name__)
@@ -27,20 +28,38 @@ class SumoStartError(RuntimeError):
     """SUMO could not be started (no display for the GUI, bad network, second simulation...)."""
 
 
+def _check_type(obj: Any, name: str, types: type | tuple[type, ...], what: str) -> None:
+    value = getattr(obj, name)
+    if not isinstance(value, types):
+        raise ValueError(f"{type(obj).__name__}.{name} must be {what}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class SessionConfig:
     net_file: Path
+    """SUMO network (``.net.xml``) to simulate."""
     step_length: float = 0.05
-    """Simulation step [s]; the paper's Ts."""
+    """Simulation step [s], in (0, 1]; the paper's Ts."""
     seed: int = 0
+    """SUMO's random seed (an integer >= 0; the traffic's generator takes the same)."""
     gui: bool = False
+    """Run ``sumo-gui`` through traci instead of libsumo (needs a display)."""
     log_file: Path | None = None
     """SUMO's own messages (warnings, collisions) go here; else they are discarded."""
     extra_args: tuple[str, ...] = field(default_factory=tuple)
+    """Further SUMO command-line arguments, appended after the project's own."""
 
     def __post_init__(self) -> None:
-        if not 0 < self.step_length <= 1.0:
-            raise ValueError(f"step_length must be in (0, 1] s, got {self.step_length}")
+        _check_type(self, "net_file", Path, "a pathlib.Path")
+        check_positive(self, ("step_length",))
+        check_range(self, "step_length", high=1.0)
+        check_range(self, "seed", 0, integer=True)
+        _check_type(self, "gui", bool, "True or False")
+        _check_type(self, "log_file", (Path, type(None)), "a pathlib.Path or None")
+        _check_type(self, "extra_args", tuple, "a tuple of strings")
+        if not all(isinstance(a, str) for a in self.extra_args):
+            raise ValueError(f"SessionConfig.extra_args must be a tuple of strings, got "
+                             f"{self.extra_args!r}")
 
     def sumo_args(self) -> list[str]:
         args = [
