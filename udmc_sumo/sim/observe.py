@@ -10,16 +10,21 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from udmc_sumo.checks import check_positive
 from udmc_sumo.observation import (
     HISTORY_LEN,
     Agent,
     AgentKind,
     LaneContext,
-    LightState,
     Observation,
     TrafficLight,
 )
-from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
+from udmc_sumo.sim.convert import (
+    centre_from_front,
+    light_state_from_sumo,
+    link_states_from_sumo,
+    yaw_from_sumo,
+)
 from udmc_sumo.sim.ego import EGO_ID
 
 if TYPE_CHECKING:
@@ -33,15 +38,15 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ObserverConfig:
     radius: float = 50.0
-    """Agents within this distance of the ego's centre are observed [m] (the paper's r_p)."""
+    """Agents within this distance of the ego's centre are observed [m] (the paper's r_p); > 0."""
     history_margin: float = 30.0
-    """Histories are kept this much farther out, so an agent entering the radius has a full one."""
+    """Histories are kept this much farther out, so an agent entering the radius has a full one
+    [m]; >= 0."""
     lights_ahead: float = 150.0
-    """Signals farther ahead along the route than this are not reported [m]."""
+    """Signals farther ahead along the route than this are not reported [m]; > 0."""
 
     def __post_init__(self) -> None:
-        if self.radius <= 0 or self.history_margin < 0:
-            raise ValueError("radius must be positive and history_margin non-negative")
+        check_positive(self, ("radius", "lights_ahead"), ("history_margin",))
 
 
 class Observer:
@@ -142,9 +147,9 @@ class Observer:
             pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
                     else np.full(3, np.nan))
             out.append(TrafficLight(tls_id=tls_id, link_index=int(link_index),
-                                    state=LightState.from_sumo(state), distance=float(dist),
-                                    stop_line=pose,
-                                    signals=api.trafficlight.getRedYellowGreenState(tls_id)))
+                                    state=light_state_from_sumo(state), distance=float(dist),
+                                    stop_line=pose, link_states=link_states_from_sumo(
+                                        api.trafficlight.getRedYellowGreenState(tls_id))))
         return tuple(out)
 
     def _lane_context(self, ego: np.ndarray) -> LaneContext | None:

@@ -1,7 +1,9 @@
-"""What the metrics need from SUMO beyond the ``Observation``: plain data, no libsumo.
+"""What the metrics need from SUMO beyond the ``Observation``: the ``StepFacts`` contract.
 
-``udmc_sumo.sim.facts.collect_facts`` fills a ``StepFacts`` once per control step, right after the
-Observation of the same step; the metrics read only these two (and the Driver's ``Command``).
+Plain data, no libsumo. ``udmc_sumo.sim.facts.collect_facts`` fills a ``StepFacts`` once per
+control step, right after the Observation of the same step; the metrics read only these two (and
+the Driver's ``Command``). It sits beside ``observation.py`` so that ``sim/`` (which writes it)
+and ``metrics/`` (which reads it) both import it and neither imports the other.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import NamedTuple
+
+from udmc_sumo.observation import LightState
 
 DEFAULT_LEADER_RANGE = 45.0
 """Look-ahead for the ego's leader [m]: the authors' lead-vehicle detection range
@@ -53,8 +57,8 @@ class StepFacts:
     is not green (red or yellow), for observed vehicles that are slowing down; a reason to brake
     that is not the ego."""
     sumo_collisions: tuple[SumoContact, ...] = ()
-    tls_states: Mapping[str, str] = field(default_factory=dict)
-    """Traffic light id -> SUMO's signal state string (one character per link)."""
+    tls_states: Mapping[str, tuple[LightState, ...]] = field(default_factory=dict)
+    """Traffic light id -> what it shows each of its links, indexed by link index."""
 
     def __post_init__(self) -> None:
         # Facts are shared read-only between the metric modules.
