@@ -43,7 +43,7 @@ if str(_ROOT) not in sys.path:
     sys.path.insert(0, str(_ROOT))
 
 from udmc_sumo.maps.network import RoadNetwork  # noqa: E402
-from udmc_sumo.maps.opendrive import convert  # noqa: E402
+from udmc_sumo.maps.opendrive.convert import convert  # noqa: E402
 from udmc_sumo.prediction.data import is_stationary, windows_from_track  # noqa: E402
 from udmc_sumo.resources import builtin_dir, data_dirs  # noqa: E402
 from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo  # noqa: E402

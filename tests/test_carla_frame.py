@@ -8,9 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
-from udmc_sumo.maps.network import RoadNetwork, wrap_angle
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
 
 TOWN03 = Path(__file__).resolve().parents[1].parent / "shared/data/carla/Town03.xodr"
 

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from udmc_sumo.maps.carla_frame import read_net_offset
-from udmc_sumo.maps.network import Lane, LaneMatch, Marking, RoadNetwork
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
 MARKS = Path(__file__).parent / "data" / "marks.xodr"

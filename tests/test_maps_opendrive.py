@@ -9,17 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from udmc_sumo.maps import opendrive
-from udmc_sumo.maps.opendrive import (
-    CHANGE_FORBIDDEN,
-    MarkSpan,
-    NetconvertError,
-    convert,
-    crossing_allowed,
-    default_cache_dir,
-    repair_road_links,
-    trim_overshoots,
-)
+from udmc_sumo.maps.opendrive import convert as convert_module
+from udmc_sumo.maps.opendrive.convert import NetconvertError, convert, default_cache_dir
+from udmc_sumo.maps.opendrive.postprocess import CHANGE_FORBIDDEN, trim_overshoots
+from udmc_sumo.maps.opendrive.repair import repair_road_links
+from udmc_sumo.maps.opendrive.road_marks import MarkSpan, crossing_allowed
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
 DATA = Path(__file__).parent / "data"
@@ -51,7 +45,7 @@ class _NetconvertSpy:
 # -- cache -------------------------------------------------------------------------------------
 def test_convert_is_cached_by_content(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     spy = _NetconvertSpy()
-    monkeypatch.setattr(opendrive.subprocess, "run", spy)
+    monkeypatch.setattr(convert_module.subprocess, "run", spy)
     src = tmp_path / "road.xodr"
     shutil.copyfile(MARKS, src)
     cache = tmp_path / "cache"

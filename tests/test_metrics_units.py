@@ -13,7 +13,8 @@ import pytest
 from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command
 from udmc_sumo.experiments.episode import load_network, plan_route
-from udmc_sumo.maps.network import Marking, RoadNetwork
+from udmc_sumo.maps.lane import Marking
+from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.metrics.comfort import ComfortMonitor
 from udmc_sumo.metrics.config import MetricsConfig
 from udmc_sumo.metrics.episode_metrics import EpisodeMetrics

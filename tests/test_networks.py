@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from udmc_sumo.maps.network import Lane, LaneMatch, Marking, RoadNetwork, wrap_angle
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.angles import wrap_angle
+from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
 
 ROOT = Path(__file__).resolve().parents[1]
 NETWORKS = ROOT / "networks"

@@ -14,7 +14,7 @@ from udmc_sumo.control.right_of_way import (
     yield_points,
 )
 from udmc_sumo.experiments.episode import load_network, plan_route
-from udmc_sumo.maps.route import ReferencePath
+from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent, AgentKind, LightState, TrafficLight
 from udmc_sumo.scenario import load_scenario
 

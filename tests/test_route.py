@@ -12,20 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from udmc_sumo.maps.network import RoadNetwork, wrap_angle
-from udmc_sumo.maps.opendrive import convert
-from udmc_sumo.maps.route import (
-    GraphConfig,
-    HorizonConfig,
-    LaneGraph,
-    LaneLineConfig,
-    PathConfig,
-    ReferencePath,
-    Waypoint,
-    lane_lines,
-    reference_horizon,
-    speed_profile,
-)
+from udmc_sumo.angles import wrap_angle
+from udmc_sumo.control.reference import SpeedProfileConfig, reference_horizon, speed_profile
+from udmc_sumo.maps.lane_graph import GraphConfig, LaneGraph, Waypoint
+from udmc_sumo.maps.lane_lines import LaneLineConfig, lane_lines
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
+from udmc_sumo.maps.reference_path import PathConfig, ReferencePath
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import load_scenario
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
@@ -89,8 +82,8 @@ def _heading_jumps(path: ReferencePath) -> np.ndarray:
     (lambda: GraphConfig(min_change_length=50.0), "min_change_length"),
     (lambda: PathConfig(sample_step=0.0), "sample_step"),
     (lambda: PathConfig(smoothing=-1.0), "smoothing"),
-    (lambda: HorizonConfig(a_max=float("nan")), "a_max"),
-    (lambda: HorizonConfig(d_max=-3.0), "d_max"),
+    (lambda: SpeedProfileConfig(a_max=float("nan")), "a_max"),
+    (lambda: SpeedProfileConfig(d_max=-3.0), "d_max"),
     (lambda: LaneLineConfig(turn_angle=0.0), "turn_angle"),
 ])
 def test_configs_reject_bad_values_naming_the_field(make, name: str) -> None:
@@ -272,7 +265,7 @@ def test_projection_with_hint_never_jumps_to_the_other_pass(
 # -- horizon reference -----------------------------------------------------------------------
 def test_horizon_from_standstill_advances_with_bounded_acceleration(
         paths: dict[str, ReferencePath]) -> None:
-    path, cfg, dt = paths["ml_acc"], HorizonConfig(a_max=2.0), 0.05
+    path, cfg, dt = paths["ml_acc"], SpeedProfileConfig(a_max=2.0), 0.05
     ref = reference_horizon(path, 100.0, 0.0, 12.5, n=10, dt=dt, config=cfg)
     assert ref.shape == (11, 6) and np.all(ref[:, 4:] == 0.0)
     assert ref[0, :2] == pytest.approx(path.position(100.0))
@@ -296,7 +289,7 @@ def test_horizon_at_target_speed_is_spaced_by_it(paths: dict[str, ReferencePath]
 
 
 def test_horizon_stops_at_the_goal(paths: dict[str, ReferencePath]) -> None:
-    path, cfg, dt = paths["ml_acc"], HorizonConfig(d_max=3.0), 0.05
+    path, cfg, dt = paths["ml_acc"], SpeedProfileConfig(d_max=3.0), 0.05
     s, v = speed_profile(path, path.end_s - 30.0, 12.5, 12.5, n=400, dt=dt, config=cfg)
     assert np.all(s <= path.end_s + 1e-9) and np.all(np.diff(s) >= 0.0)
     assert np.all(np.diff(v) >= -cfg.d_max * dt - 1e-9)
@@ -307,7 +300,7 @@ def test_horizon_stops_at_the_goal(paths: dict[str, ReferencePath]) -> None:
 
 
 def test_horizon_slows_for_curvature(paths: dict[str, ReferencePath]) -> None:
-    cfg = HorizonConfig(a_lat_max=2.0)
+    cfg = SpeedProfileConfig(a_lat_max=2.0)
     for name in ("roundabout", "ml_acc", "mix_t_u"):
         path = paths[name]
         for s0 in np.arange(0.0, path.end_s - 5.0, 7.0):

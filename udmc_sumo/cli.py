@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if verbose:
             raise
-        from udmc_sumo.maps.opendrive import NetconvertError
+        from udmc_sumo.maps.opendrive.convert import NetconvertError
         from udmc_sumo.sim.session import SumoStartError
         from udmc_sumo.sumo_install import SumoNotFoundError
 

@@ -11,7 +11,8 @@ import numpy as np
 from udmc_sumo.control.vehicle_model import VehicleParams
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.maps.network import RoadNetwork
+    from udmc_sumo.maps.routing import Route
     from udmc_sumo.observation import Observation
     from udmc_sumo.scenario import Scenario
 

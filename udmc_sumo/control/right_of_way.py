@@ -34,7 +34,7 @@ import numpy as np
 
 from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.route import ReferencePath
+from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent, TrafficLight
 
 _IN_JUNCTION = -1.0

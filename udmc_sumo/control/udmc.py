@@ -21,16 +21,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
+from udmc_sumo.control.reference import SpeedProfileConfig, speed_profile
 from udmc_sumo.control.right_of_way import RightOfWayConfig, must_yield, yield_points
 from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
-from udmc_sumo.maps.route import (
-    HorizonConfig,
-    LaneLines,
-    ReferencePath,
-    lane_lines,
-    speed_profile,
-)
+from udmc_sumo.maps.lane_lines import LaneLines, lane_lines
+from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent, LightState, Observation
 
 if TYPE_CHECKING:
@@ -50,7 +46,7 @@ class UdmcConfig:
     """Options of the UDMC Driver around its OCP."""
 
     ocp: OcpConfig = field(default_factory=OcpConfig)
-    horizon: HorizonConfig = field(default_factory=lambda: HorizonConfig(d_max=2.0))
+    horizon: SpeedProfileConfig = field(default_factory=lambda: SpeedProfileConfig(d_max=2.0))
     """Reference speed profile; stops (goal, red light) are planned at 2 m/s^2, so that the
     OCP, which follows the reference with some lag, never has to brake hard at the end."""
     predictor: str = "igpr"

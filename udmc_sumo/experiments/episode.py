@@ -23,8 +23,9 @@ import pandas as pd
 from udmc_sumo import __version__
 from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, Driver, DriverContext
-from udmc_sumo.maps.network import RoadNetwork, Route
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
+from udmc_sumo.maps.routing import Route
 from udmc_sumo.metrics.episode_metrics import EpisodeMetrics
 from udmc_sumo.observation import AgentKind, Observation
 from udmc_sumo.scenario import Scenario

@@ -24,7 +24,8 @@ from typing import Any
 
 from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command
-from udmc_sumo.maps.network import RoadNetwork, Route
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.routing import Route
 from udmc_sumo.metrics.collisions import CollisionMonitor
 from udmc_sumo.metrics.comfort import ComfortMonitor
 from udmc_sumo.metrics.config import MetricsConfig

@@ -5,7 +5,7 @@ and ``lr`` behind the centre, at the body's sides). Four kinds of violation are 
 
 ``marking``
     A point is beyond a line it must not cross: a ``SOLID`` line to a same-direction lane, the
-    ``ROAD_EDGE`` or the ``OPPOSING`` boundary (``maps.network.Marking``). The lines are the sides
+    ``ROAD_EDGE`` or the ``OPPOSING`` boundary (``maps.lane.Marking``). The lines are the sides
     of the ego's *home lane*: the same-direction vehicle lane that contains the ego's centre (kept
     while the centre is off every lane). A point is beyond a side when its lateral offset from the
     home lane's centreline exceeds half the lane width (plus ``marking_tolerance_m``) while it is
@@ -42,7 +42,10 @@ from typing import Any
 import numpy as np
 
 from udmc_sumo.control.vehicle_model import VehicleParams
-from udmc_sumo.maps.network import Lane, LaneMatch, Marking, RoadNetwork, Route, StopLine
+from udmc_sumo.maps.connections import StopLine
+from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.routing import Route
 from udmc_sumo.metrics.config import MetricsConfig
 from udmc_sumo.metrics.events import Detail, Event, EventTracker
 from udmc_sumo.metrics.facts import StepFacts

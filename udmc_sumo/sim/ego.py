@@ -24,7 +24,7 @@ from udmc_sumo.sim.convert import (
 )
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import Route
+    from udmc_sumo.maps.routing import Route
     from udmc_sumo.sim.session import SumoSession
 
 log = logging.getLogger(__name__)

@@ -23,7 +23,8 @@ from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
 from udmc_sumo.sim.ego import EGO_ID
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.maps.network import RoadNetwork
+    from udmc_sumo.maps.routing import Route
     from udmc_sumo.sim.ego import Ego
     from udmc_sumo.sim.session import SumoSession
 

@@ -17,7 +17,8 @@ import numpy as np
 from udmc_sumo.scenario import LightProgram, Scenario
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.maps.network import RoadNetwork
+    from udmc_sumo.maps.routing import Route
     from udmc_sumo.sim.session import SumoSession
 
 log = logging.getLogger(__name__)

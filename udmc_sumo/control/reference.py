@@ -1,0 +1,102 @@
+"""The MPC's reference from the global path: a speed profile along the ``ReferencePath`` and
+the horizon's reference states at its points (paper Sec. IV-A: the tracking term's x_ref).
+
+The speed ramps from the current speed towards the target speed with bounded acceleration,
+slows for curvature and stops at the goal (or at an earlier stop, a red light's line).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from udmc_sumo.checks import check_positive
+from udmc_sumo.maps.reference_path import ReferencePath
+
+
+@dataclass(frozen=True)
+class SpeedProfileConfig:
+    """Speed profile of the horizon's reference points."""
+
+    a_max: float = 2.0
+    """Acceleration of the ramp towards the target speed [m/s^2]."""
+    d_max: float = 3.0
+    """Deceleration for curves and for the stop at the goal [m/s^2]."""
+    a_lat_max: float = 2.0
+    """Lateral acceleration allowed in curves [m/s^2]: v <= sqrt(a_lat_max / |curvature|)."""
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("a_max", "d_max", "a_lat_max"))
+
+
+_AT_GOAL = 0.01
+"""[m] a horizon point that has stopped this close to the goal is at the goal."""
+
+
+def speed_profile(path: ReferencePath, s0: float, v0: float, target_speed: float, n: int = 10,
+                  dt: float = 0.05, config: SpeedProfileConfig | None = None,
+                  stop_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Path positions [m] and speeds [m/s] of the ``n + 1`` horizon points, the first at ``s0``.
+
+    The speed ramps from ``v0`` towards ``target_speed`` by at most ``a_max * dt`` a step, never
+    exceeds the curve limit sqrt(a_lat_max / |kappa|) nor the speed from which the car can still
+    stop at the goal with ``d_max`` (a backward pass over the path samples makes these limits
+    reachable with ``d_max``), and drops by at most ``d_max * dt`` a step. Positions follow the
+    speeds (trapezoidal), clipped at the goal. ``stop_s`` [m] stops it there instead, if earlier.
+    """
+    cfg = config or SpeedProfileConfig()
+    if n < 1 or dt <= 0 or target_speed < 0 or not math.isfinite(v0 + target_speed + s0):
+        raise ValueError(f"speed_profile needs n >= 1, dt > 0, target_speed >= 0 and finite "
+                         f"s0, v0 (got n={n}, dt={dt}, target_speed={target_speed}, s0={s0}, "
+                         f"v0={v0})")
+    # A stop before the goal (a red light's stop line) ends the profile the same way the goal does.
+    end = path.end_s if stop_s is None else min(path.end_s, max(float(stop_s), 0.0))
+    s0 = min(max(float(s0), 0.0), end)
+    v0 = max(float(v0), 0.0)
+    v_top = max(v0, target_speed)
+    reach = v_top * n * dt + 0.5 * cfg.a_max * (n * dt) ** 2
+    window = reach + v_top**2 / (2.0 * cfg.d_max) + 1.0
+    ss = path.sample_s
+    i0 = max(0, int(np.searchsorted(ss, s0)) - 1)
+    i1 = min(len(ss), int(np.searchsorted(ss, s0 + window)) + 1)
+    s_w = ss[i0:i1]
+    kappa = np.abs(path.sample_curvature[i0:i1])
+    with np.errstate(divide="ignore"):
+        v_lim = np.minimum(target_speed, np.sqrt(cfg.a_lat_max / kappa))
+    # Backward pass, closed form: v(s)^2 = min over s' >= s of v_lim(s')^2 + 2 d (s' - s).
+    q = v_lim**2 + 2.0 * cfg.d_max * s_w
+    v_cap = np.sqrt(np.maximum(np.minimum.accumulate(q[::-1])[::-1] - 2.0 * cfg.d_max * s_w,
+                               0.0))
+    half_d = 0.5 * cfg.d_max * dt
+    s = np.empty(n + 1)
+    v = np.empty(n + 1)
+    s[0], v[0] = s0, v0
+    for k in range(n):
+        cap = float(np.interp(s[k] + v[k] * dt, s_w, v_cap))
+        # Fastest next speed from which braking at d_max still ends at the goal, exactly for
+        # these trapezoidal steps (s' + v'^2 / 2d <= end), so the profile stops in finite
+        # steps instead of creeping up on it.
+        room = max(end - s[k] - 0.5 * v[k] * dt, 0.0)
+        stop = math.sqrt(half_d**2 + 2.0 * cfg.d_max * room) - half_d
+        vk = max(min(v[k] + cfg.a_max * dt, cap, stop), v[k] - cfg.d_max * dt, 0.0)
+        s[k + 1] = s[k] + 0.5 * (v[k] + vk) * dt
+        if s[k + 1] >= end or (vk == 0.0 and s[k + 1] >= end - _AT_GOAL):
+            s[k + 1], vk = end, 0.0
+        v[k + 1] = vk
+    return s, v
+
+
+def reference_horizon(path: ReferencePath, s0: float, v0: float, target_speed: float,
+                      n: int = 10, dt: float = 0.05, config: SpeedProfileConfig | None = None
+                      ) -> np.ndarray:
+    """(n + 1, 6) reference rows ``[x, y, yaw, v_ref, 0, 0]`` at the ``speed_profile`` points,
+    row 0 at ``s0`` (the ego's projection). Yaw is made continuous along the rows (row 0 wrapped
+    to (-pi, pi]), so a horizon crossing +-pi does not jump by 2 pi."""
+    s, v = speed_profile(path, s0, v0, target_speed, n, dt, config)
+    out = np.zeros((n + 1, 6))
+    out[:, :2] = path.position(s)
+    out[:, 2] = np.unwrap(path.heading_at(s))
+    out[:, 3] = v
+    return out

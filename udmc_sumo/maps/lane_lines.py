@@ -1,0 +1,174 @@
+"""Lane lines along the reference path, per horizon step, with the virtual fields (paper Sec.
+IV-A-3 and IV-A-6).
+
+``lane_lines``: the real lane lines at every horizon step relative to the reference point
+(offsets from the lane's own geometry and width), plus the virtual potential field (VPF): two
+non-crossable lines around the path inside junctions, and non-crossable lane boundaries before
+a turn. Offsets are lateral [m], positive to the left of the path's driving direction.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from udmc_sumo.angles import wrap_angle
+from udmc_sumo.checks import check_positive
+from udmc_sumo.maps.lane import Lane, Marking
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.reference_path import ReferencePath
+
+
+class LineKind(enum.IntEnum):
+    NONE = 0
+    CROSSABLE = 1
+    """Broken line to a same-direction lane the vehicle class may change to (CR field)."""
+    NON_CROSSABLE = 2
+    """Solid line, road edge, opposing boundary or virtual line (NR field)."""
+
+
+@dataclass(frozen=True)
+class LaneLineConfig:
+    """Virtual fields of ``lane_lines`` (paper Sec. IV-A-6)."""
+
+    r_offset: float = 0.25
+    """VPF relaxation [m]: in junctions the virtual lines sit at +-(w/2 + r_offset)."""
+    turn_lookahead: float = 30.0
+    """A turn whose junction begins within this distance ahead locks the lane [m]."""
+    turn_angle: float = math.radians(30.0)
+    """Heading change across a junction that counts as a turn [rad], where SUMO's connection
+    direction is not available."""
+    vclass: str = "passenger"
+    """Vehicle class whose lane-change permissions make a line crossable."""
+    max_tilt: float = math.radians(15.0)
+    """A lane whose centreline runs more than this off the path's heading at the path's point
+    is not where the path goes: some converted maps have a lane that overshoots the lane it
+    connects to (Town03's road 66 runs 13 m past roads 53/54, the path cuts across). Lines
+    measured off that strip would sit up to a metre inside the path's way, so the VPF around
+    the path replaces them, as in a junction [rad]. A lane change tilts the path by 12 deg at
+    most on the shipped maps (Town03 sig_inter's, 3.5 m over 23 m)."""
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
+        if not self.vclass:
+            raise ValueError("LaneLineConfig.vclass must name a SUMO vehicle class")
+
+
+@dataclass(frozen=True)
+class LaneLines:
+    """Lane lines at ``n`` path positions, in each reference point's frame."""
+
+    offset: np.ndarray
+    """(n, slots) lateral offsets of the lines from the reference point [m], left positive,
+    left to right; unused slots 0."""
+    kind: np.ndarray
+    """(n, slots) ``LineKind`` values (0 none, 1 crossable, 2 non-crossable)."""
+    lane_width: np.ndarray
+    """(n,) width of the lane under the path [m]."""
+    own_left: np.ndarray
+    """(n,) offset of that lane's left edge [m] (real edge, also in junctions)."""
+    own_right: np.ndarray
+    """(n,) offset of its right edge [m]."""
+    virtual: np.ndarray
+    """(n,) the VPF lines replace the real ones: the path is on a junction lane, or on a lane
+    that runs elsewhere (``LaneLineConfig.max_tilt``)."""
+    turn: np.ndarray
+    """(n,) +1 / -1 when the lane is locked for a left / right turn ahead, else 0."""
+
+
+def _line_kind(lane: Lane, side: str, vclass: str) -> int:
+    marking = lane.left if side == "left" else lane.right
+    if marking is Marking.NONE:
+        return int(LineKind.NONE)
+    ok = lane.can_change_left(vclass) if side == "left" else lane.can_change_right(vclass)
+    return int(LineKind.CROSSABLE if ok else LineKind.NON_CROSSABLE)
+
+
+def _edges_in_path_frame(lane: Lane, p: np.ndarray, path_heading: float
+                         ) -> tuple[float, float, float]:
+    """(left, right) edge offsets of ``lane`` from point ``p`` along the path's normal [m],
+    and the lane's heading there minus the path's [rad]."""
+    ls, r = lane.local_coordinates(p)
+    tilt = wrap_angle(lane.heading_at(min(max(ls, 0.0), lane.length)) - path_heading)
+    # The edges run along the lane: measured along the path's normal they are 1/cos(tilt)
+    # farther (a lane change tilts the path by a few degrees at most; guard anyway).
+    c = max(math.cos(tilt), 0.5)
+    half = 0.5 * lane.width
+    return (half - r) / c, (-half - r) / c, tilt
+
+
+def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[float] | np.ndarray,
+               slots: int = 4, config: LaneLineConfig | None = None) -> LaneLines:
+    """Lane lines at each path position in ``s_values`` (paper Sec. IV-A-3/6).
+
+    On a normal lane: the lane's own two lines, then outwards the lines of the same-direction
+    neighbour lanes (as far as the markings say there is a neighbour: broken or solid), each from
+    that lane's real geometry and width at the point; the ``slots`` lines nearest the path are
+    kept, sorted left to right. Kinds: broken and changeable for ``vclass`` -> crossable, else
+    non-crossable (solid, road edge, opposing boundary). Before a turn (the path's next junction
+    begins within ``turn_lookahead`` and turns left or right there, see
+    ``ReferencePath.turn_ahead``; no lane change left before it) both lines of the lane become
+    non-crossable: the car keeps its turning lane (the paper locks only the side towards the
+    adjacent lane; locking both also covers the middle one of several turning lanes). On a
+    junction lane, or a lane that runs elsewhere than the path (``LaneLineConfig.max_tilt``):
+    the VPF, two non-crossable lines at +-(w/2 + r_offset) around the path.
+    """
+    cfg = config or LaneLineConfig()
+    if slots < 2:
+        raise ValueError(f"lane_lines needs slots >= 2, got {slots}")
+    s_arr = np.atleast_1d(np.asarray(s_values, dtype=float))
+    n = len(s_arr)
+    offset = np.zeros((n, slots))
+    kind = np.zeros((n, slots), dtype=np.int64)
+    width = np.zeros(n)
+    own_l = np.zeros(n)
+    own_r = np.zeros(n)
+    virtual = np.zeros(n, dtype=bool)
+    turn = np.zeros(n, dtype=np.int64)
+    nr = int(LineKind.NON_CROSSABLE)
+    points, headings = path.position(s_arr), path.heading_at(s_arr)
+    for i, s in enumerate(s_arr):
+        p, hp = points[i], float(headings[i])
+        lane = path.road_lane_at(s)
+        left, right, tilt = _edges_in_path_frame(lane, p, hp)
+        width[i], own_l[i], own_r[i] = lane.width, left, right
+        if lane.is_internal or abs(tilt) > cfg.max_tilt:
+            virtual[i] = True
+            rg = 0.5 * lane.width + cfg.r_offset
+            lines = [(rg, nr), (-rg, nr)]
+        else:
+            lk, rk = _line_kind(lane, "left", cfg.vclass), _line_kind(lane, "right", cfg.vclass)
+            turn[i] = path.turn_ahead(float(s), cfg.turn_lookahead, cfg.turn_angle, network)
+            if turn[i]:
+                lk = rk = nr
+            lines = [(left, lk), (right, rk)]
+            lines += _outer_lines(network, lane, p, hp, cfg.vclass)
+        if len(lines) > slots:
+            lines = sorted(lines, key=lambda t: abs(t[0]))[:slots]
+        lines.sort(key=lambda t: -t[0])
+        for j, (off, k) in enumerate(lines):
+            offset[i, j], kind[i, j] = off, k
+    return LaneLines(offset, kind, width, own_l, own_r, virtual, turn)
+
+
+def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vclass: str
+                 ) -> list[tuple[float, int]]:
+    """Outer lines of the same-direction neighbour lanes, walking out on both sides."""
+    out = []
+    for side, step in (("left", network.left_of), ("right", network.right_of)):
+        cur = lane
+        for _ in range(16):  # no road has more lanes; guards against a malformed network
+            marking = cur.left if side == "left" else cur.right
+            if marking not in (Marking.BROKEN, Marking.SOLID):
+                break  # a road edge or the opposing boundary: nothing beyond belongs to us
+            nb = step(cur)
+            if nb is None or not nb.is_vehicle_lane:
+                break
+            nl, nrr, _ = _edges_in_path_frame(nb, p, hp)
+            out.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
+            cur = nb
+    return out
