@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -99,28 +98,22 @@ class YieldPoint:
 def yield_points(path: ReferencePath, network: RoadNetwork,
                  config: RightOfWayConfig = RightOfWayConfig()) -> tuple[YieldPoint, ...]:
     """Every junction on ``path`` where SUMO's logic makes the ego's link yield to another."""
-    sn = network.sumolib_net
     own_lanes = {w.lane.id for w in path.waypoints}
     out = []
     for k, (entry, exit_s, _) in enumerate(path.junction_spans):
         approach, inside = path.junction_lanes(k)
         if approach is None or not inside:
             continue
-        conn = next((c for c in sn.getLane(approach.id).getOutgoing()
-                     if c.getViaLaneID() == inside[0].id), None)
-        if conn is None:
+        conn = network.connection_via(approach.id, inside[0].id)
+        if conn is None or not conn.junction_id:
             continue
-        node = conn.getFrom().getToNode()
         foes: dict[str, FoeLane] = {}
-        for foe in _vehicle_connections(node):
-            if foe is conn or not node.forbids(foe, conn):
-                continue
-            link = (foe.getTLSID() or "", foe.getTLLinkIndex() if foe.getTLSID() else -1)
-            strict = not node.forbids(conn, foe)
-            lanes = _upstream(foe.getFromLane(), config.upstream_m)
-            via = foe.getViaLaneID()
-            if via:
-                lanes[via] = _IN_JUNCTION
+        for foe in network.yields_to(conn):
+            link = (foe.tls_id, foe.link_index)
+            strict = conn not in network.yields_to(foe)
+            lanes = _upstream(network, foe.from_lane, config.upstream_m)
+            if foe.via_lane:
+                lanes[foe.via_lane] = _IN_JUNCTION
             for lane_id, offset in lanes.items():
                 old = foes.get(lane_id)
                 foes[lane_id] = FoeLane(
@@ -135,33 +128,23 @@ def yield_points(path: ReferencePath, network: RoadNetwork,
         kappa = float(np.max(np.abs(np.asarray(path.curvature(s)))))
         v_cross = math.sqrt(config.a_lat_max / kappa) if kappa > 1e-6 else math.inf
         out.append(YieldPoint(entry_s=entry, exit_s=exit_s, v_cross=v_cross, foe_lanes=foes,
-                              node_id=node.getID()))
+                              node_id=conn.junction_id))
     return tuple(out)
 
 
-def _vehicle_connections(node: Any) -> Iterable[Any]:
-    for edge in node.getIncoming():
-        if edge.getFunction() in ("walkingarea", "crossing"):
-            continue
-        for lane in edge.getLanes():
-            for c in lane.getOutgoing():
-                if c.getToLane().getEdge().getFunction() not in ("walkingarea", "crossing"):
-                    yield c
-
-
-def _upstream(lane: Any, budget: float) -> dict[str, float]:
-    """``lane`` and the lanes leading into it, back to ``budget`` metres from the junction,
+def _upstream(network: RoadNetwork, lane_id: str, budget: float) -> dict[str, float]:
+    """The lane and the lanes leading into it, back to ``budget`` metres from the junction,
     each with the distance from its end to the junction [m]."""
     out: dict[str, float] = {}
-    stack = [(lane, 0.0)]
+    stack = [(lane_id, 0.0)]
     while stack:
-        ln, off = stack.pop()
-        if ln.getID() in out and out[ln.getID()] <= off:
+        lid, off = stack.pop()
+        if lid in out and out[lid] <= off:
             continue
-        out[ln.getID()] = off
-        further = off + ln.getLength()
+        out[lid] = off
+        further = off + network.lane(lid).length
         if further < budget:
-            stack.extend((inc, further) for inc in ln.getIncoming())
+            stack.extend((inc, further) for inc in network.incoming_lanes(lid))
     return out
 
 
