@@ -1,4 +1,5 @@
-"""RoadNetwork: markings, the lane frame, locate/route, stop lines, junction areas."""
+"""RoadNetwork: markings, the lane frame, locate/route, stop lines, junction areas, connections
+and which of them yield to which."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from udmc_sumo.maps.carla_frame import read_net_offset
+from udmc_sumo.maps.connections import Connection
 from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
@@ -261,3 +263,77 @@ def test_a_point_on_the_seam_between_two_lanes_is_on_the_road(net: RoadNetwork) 
     assert not LaneMatch(lane=lane, s=-0.5, r=0.2, distance=0.5, heading_error=None).inside
     assert not LaneMatch(lane=lane, s=1.0, r=0.6 * lane.width, distance=2.0,
                          heading_error=None).inside
+
+
+# -- connections and right of way ------------------------------------------------------------
+NETWORKS = Path(__file__).resolve().parents[1] / "networks"
+
+
+@pytest.fixture(scope="module")
+def built_in(tmp_path_factory: pytest.TempPathFactory) -> dict[str, RoadNetwork]:
+    cache = tmp_path_factory.mktemp("built-in")
+    return {n: RoadNetwork.load(convert(NETWORKS / f"{n}.xodr", cache))
+            for n in ("sig_inter", "roundabout")}
+
+
+def _into(net: RoadNetwork, from_edge: str, to_edge: str) -> list[Connection]:
+    return [c for ln in net.edge_lanes(from_edge) for c in net.connections_from(ln.id)
+            if c.to_edge == to_edge]
+
+
+def test_connections_of_a_signalised_left_turn(built_in: dict[str, RoadNetwork]) -> None:
+    net = built_in["sig_inter"]
+    # networks/README.md: the ego comes in on -4 and turns left onto 3 from the left-turn lane.
+    (left,) = _into(net, "-4#1", "3#1")
+    assert (left.from_lane, left.to_lane, left.from_edge) == ("-4#1_1", "3#1_1", "-4#1")
+    assert left.direction == "l" and left.turn == 1
+    assert left.tls_id == "100" and left.junction_id == "100" and left.link_index >= 0
+    assert net.lanes[left.via_lane].is_internal
+    assert net.connection_via(left.from_lane, left.via_lane) == left
+    assert net.connection_via(left.from_lane, "no-such-lane") is None
+    (right,) = _into(net, "-4#1", "1#1")
+    assert right.turn == -1 and _into(net, "-4#1", "2#1")[0].turn == 0
+    assert net.approach_lane(net.lanes[left.via_lane]) is net.lanes[left.from_lane]
+    assert left.from_lane in net.incoming_lanes(left.via_lane)
+    # Every link of the light has its own index into the state string.
+    links = net.junction_connections("100")
+    signalled = [c for c in links if c.tls_id]
+    assert len({c.link_index for c in signalled}) == len(signalled)
+    assert all(net.lanes[c.to_lane].function not in ("walkingarea", "crossing") for c in links)
+
+
+def test_a_permissive_left_turn_yields_to_the_oncoming_straight(
+        built_in: dict[str, RoadNetwork]) -> None:
+    net = built_in["sig_inter"]
+    (left,) = _into(net, "-4#1", "3#1")
+    oncoming = _into(net, "-2#1", "4#1")
+    straight = next(c for c in oncoming if c.direction == "s")
+    foes = net.yields_to(left)
+    assert straight in foes
+    assert all(f.junction_id == "100" and f != left for f in foes)
+    assert left not in net.yields_to(straight)  # the straight has priority, not the turn
+    assert net.yields_to(left) is foes  # computed once
+
+
+def test_a_roundabout_entry_yields_to_the_ring(built_in: dict[str, RoadNetwork]) -> None:
+    net = built_in["roundabout"]
+    # networks/README.md: ring edges -5 .. -8; arm -4 enters the ring at node 40 onto -8.
+    entries = _into(net, "-4", "-8")
+    ring = _into(net, "-7", "-8")
+    assert entries and ring and all(c.turn == 0 for c in ring)
+    for entry in entries:
+        foes = net.yields_to(entry)
+        assert foes and all(f in ring for f in foes)
+    for c in ring:
+        assert not set(net.yields_to(c)) & set(entries)
+
+
+def test_connection_errors(built_in: dict[str, RoadNetwork]) -> None:
+    net = built_in["roundabout"]
+    with pytest.raises(KeyError, match="no edge"):
+        net.edge_lanes("no-such-edge")
+    ghost = Connection(from_lane="a", to_lane="b", via_lane="", from_edge="x", to_edge="y",
+                       junction_id="40", direction="s", tls_id="", link_index=-1)
+    with pytest.raises(KeyError, match="no connection a -> b"):
+        net.yields_to(ghost)
+    assert net.connections_from("no-such-lane") == ()

@@ -224,11 +224,36 @@ def test_projection(paths: dict[str, ReferencePath]) -> None:
     path = paths["roundabout"]
     for s in (5.0, 70.0, 110.0, 150.0, 200.0):
         p = path.position(s)
-        h = path.heading(s)
+        h = path.heading_at(s)
         q = p + 0.8 * np.array([-math.sin(h), math.cos(h)])
-        s_est, d = path.project(q)
+        s_est, d = path.local_coordinates(q)
         assert s_est == pytest.approx(s, abs=0.05) and d == pytest.approx(0.8, abs=0.02)
-        assert path.project(p - (q - p), s_hint=s - 2.0)[1] == pytest.approx(-0.8, abs=0.02)
+        assert path.local_coordinates(p - (q - p), s_hint=s - 2.0)[1] == pytest.approx(-0.8,
+                                                                                     abs=0.02)
+
+
+def test_lane_frame_verbs_match_a_lane(paths: dict[str, ReferencePath]) -> None:
+    # The path answers in its frame as a Lane does in its own: position(s, r) and
+    # local_coordinates are inverse, r positive to the left of heading_at.
+    path = paths["sig_inter"]
+    s = np.array([3.0, 40.0, 70.0, 100.0])
+    for r in (-1.2, 0.0, 0.9):
+        pts = path.position(s, r)
+        assert pts.shape == (4, 2)
+        for si, p in zip(s, pts, strict=True):
+            s_est, r_est = path.local_coordinates(p, s_hint=float(si))
+            assert s_est == pytest.approx(si, abs=0.05) and r_est == pytest.approx(r, abs=0.02)
+    h = path.heading_at(70.0)
+    left = path.position(70.0, 1.5) - path.position(70.0)
+    assert left == pytest.approx(1.5 * np.array([-math.sin(h), math.cos(h)]))
+    assert path.position(70.0, np.array(0.0)) == pytest.approx(path.position(70.0))
+    assert path.heading_at(s) == pytest.approx(path.heading(s))
+    assert path.local_coordinates(pts[1]) == path.project(pts[1])
+    # width_at: the width of the lane the path is on, scalar or per s.
+    assert path.width_at(40.0) == path.lane_at(40.0).width
+    widths = path.width_at(s)
+    assert widths.shape == (4,)
+    assert widths.tolist() == [path.lane_at(float(v)).width for v in s]
 
 
 def test_projection_with_hint_never_jumps_to_the_other_pass(
