@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import math
 import subprocess
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from udmc_sumo.maps.carla_frame import read_net_offset
 from udmc_sumo.maps.connections import Connection
 from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
 from udmc_sumo.maps.network import RoadNetwork
@@ -235,16 +235,13 @@ def test_stop_lines(tls_net: RoadNetwork) -> None:
         assert s.width == lane.width
         assert tls_net.lanes[s.via_lane].function == "internal"
         assert tls_net.lanes[s.to_lane].function == "normal"
-    on = tls_net.stop_lines_on(["W2C", "C2E"])
-    assert on and all(tls_net.lanes[s.lane_id].edge_id == "W2C" for s in on)
-    assert all(s.to_lane.startswith("C2E_") for s in on)
-    assert tls_net.stop_lines_on(["W2C"]) == []
 
 
 def test_junction_areas(tls_net: RoadNetwork, net: RoadNetwork) -> None:
     assert set(tls_net.junction_areas) == {"C"}  # dead ends have no area
     ox, oy = tls_net.net_offset
-    assert (ox, oy) == read_net_offset(tls_net.path) != (0.0, 0.0)
+    location = next(ET.parse(tls_net.path).iter("location"))
+    assert f"{ox:.2f},{oy:.2f}" == location.get("netOffset") != "0.00,0.00"
     assert tls_net.junction_at((500 + ox, 500 + oy)) == "C"
     assert tls_net.junction_at((450 + ox, 500 + oy)) is None
     assert net.net_offset == (0.0, 0.0)
@@ -296,10 +293,9 @@ def test_connections_of_a_signalised_left_turn(built_in: dict[str, RoadNetwork])
     assert net.approach_lane(net.lanes[left.via_lane]) is net.lanes[left.from_lane]
     assert left.from_lane in net.incoming_lanes(left.via_lane)
     # Every link of the light has its own index into the state string.
-    links = net.junction_connections("100")
-    signalled = [c for c in links if c.tls_id]
-    assert len({c.link_index for c in signalled}) == len(signalled)
-    assert all(net.lanes[c.to_lane].function not in ("walkingarea", "crossing") for c in links)
+    signalled = [c for ln in net.lanes.values() for c in net.connections_from(ln.id)
+                 if c.tls_id == "100" and not ln.is_internal and ln.is_vehicle_lane]
+    assert len({c.link_index for c in signalled}) == len(signalled) >= 12
 
 
 def test_a_permissive_left_turn_yields_to_the_oncoming_straight(

@@ -72,7 +72,7 @@ def _max_lane_offset(path: ReferencePath) -> float:
 
 
 def _heading_jumps(path: ReferencePath) -> np.ndarray:
-    return np.abs([wrap_angle(d) for d in np.diff(path.sample_heading)])
+    return np.abs([wrap_angle(d) for d in np.diff(path.heading_at(path.sample_s))])
 
 
 # -- configs -----------------------------------------------------------------------------------
@@ -85,6 +85,11 @@ def _heading_jumps(path: ReferencePath) -> np.ndarray:
     (lambda: SpeedProfileConfig(a_max=float("nan")), "a_max"),
     (lambda: SpeedProfileConfig(d_max=-3.0), "d_max"),
     (lambda: LaneLineConfig(turn_angle=0.0), "turn_angle"),
+    (lambda: LaneLineConfig(turn_angle=4.0), "turn_angle"),
+    (lambda: LaneLineConfig(max_tilt=2.0), "max_tilt"),
+    (lambda: LaneLineConfig(vclass=""), "vclass"),
+    (lambda: GraphConfig(vclass="car"), "vclass"),
+    (lambda: PathConfig(window=float("inf")), "window"),
 ])
 def test_configs_reject_bad_values_naming_the_field(make, name: str) -> None:
     with pytest.raises(ValueError, match=name):

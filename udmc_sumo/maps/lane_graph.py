@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from udmc_sumo.checks import check_positive
-from udmc_sumo.maps.lane import Lane, LaneMatch
+from udmc_sumo.checks import check_choice, check_positive
+from udmc_sumo.maps.lane import ALL_CLASSES, Lane, LaneMatch
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.routing import ROUTE_LENGTH_WEIGHT, Route
 
@@ -63,8 +63,7 @@ class GraphConfig:
         if self.min_change_length > self.change_length:
             raise ValueError(f"GraphConfig.min_change_length ({self.min_change_length}) must not "
                              f"exceed change_length ({self.change_length})")
-        if not self.vclass:
-            raise ValueError("GraphConfig.vclass must name a SUMO vehicle class")
+        check_choice(self, "vclass", sorted(ALL_CLASSES))
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from udmc_sumo.angles import wrap_angle
-from udmc_sumo.checks import check_positive
-from udmc_sumo.maps.lane import Lane, Marking
+from udmc_sumo.checks import check_choice, check_positive, check_range
+from udmc_sumo.maps.lane import ALL_CLASSES, Lane, Marking
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 
@@ -54,8 +54,10 @@ class LaneLineConfig:
 
     def __post_init__(self) -> None:
         check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
-        if not self.vclass:
-            raise ValueError("LaneLineConfig.vclass must name a SUMO vehicle class")
+        check_range(self, "turn_angle", high=math.pi)
+        # Beyond 90 deg a lane runs against the path: never where the path goes.
+        check_range(self, "max_tilt", high=math.pi / 2)
+        check_choice(self, "vclass", sorted(ALL_CLASSES))
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,9 @@ the project's own frozen dataclasses (``Lane``, ``Connection``, ``StopLine``, ``
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -203,27 +202,10 @@ class RoadNetwork:
         return next((c for c in self.connections_from(from_lane) if c.via_lane == via_lane),
                     None)
 
-    def junction_connections(self, junction_id: str) -> tuple[Connection, ...]:
-        """The connections between vehicle lanes at a junction (no walking areas, crossings)."""
-        return self._links.vehicle_connections(junction_id)
-
     def yields_to(self, connection: Connection) -> tuple[Connection, ...]:
         """The connections of its junction that ``connection`` must let go first (SUMO's
         junction logic, ``connections`` module)."""
         return self._links.yields_to(connection)
-
-    def stop_lines_on(self, edges: Iterable[str]) -> list[StopLine]:
-        """Stop lines of the links a route uses (incoming edge followed by the next one), in
-        route order."""
-        seq = list(edges)
-        order = {(a, b): i for i, (a, b) in enumerate(itertools.pairwise(seq))}
-        found = []
-        for sl in self.stop_lines:
-            key = (self._lanes[sl.lane_id].edge_id, sl.to_lane.rsplit("_", 1)[0])
-            if key in order:
-                found.append((order[key], sl))
-        found.sort(key=lambda t: (t[0], t[1].tls_id, t[1].link_index))
-        return [sl for _, sl in found]
 
     def junction_at(self, xy: Sequence[float] | np.ndarray) -> str | None:
         """Id of the junction whose area contains the point (the smallest, if several)."""

@@ -95,7 +95,6 @@ class ReferencePath:
         # Refit on the spline's own arc length at the knots, so s is (very nearly) arc length.
         knots = np.concatenate([[0.0], np.cumsum(_arc_lengths(first, chord))])
         self._spline = CubicSpline(knots, pts, axis=0, bc_type=ends)
-        self.knot_xy = pts
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
         self.knot_s = knots
@@ -103,10 +102,8 @@ class ReferencePath:
         m = max(2, math.ceil(self._length / cfg.sample_step) + 1)
         self.sample_s = np.linspace(0.0, self._length, m)
         self.sample_xy = self._spline(self.sample_s)
-        self.sample_heading = np.arctan2(*self._d1(self.sample_s).T[::-1])
         self.sample_curvature = self._curvature(self.sample_s)
-        for arr in (self.knot_s, self.knot_xy, self.sample_s, self.sample_xy, self.sample_heading,
-                    self.sample_curvature):
+        for arr in (self.knot_s, self.sample_s, self.sample_xy, self.sample_curvature):
             arr.setflags(write=False)
         self._knot_lanes = [w.lane for w in wps]
         self.lane_change_spans: tuple[tuple[float, float], ...] = tuple(
