@@ -1,8 +1,11 @@
 """The MPC's reference from the global path: a speed profile along the ``ReferencePath`` and
-the horizon's reference states at its points (paper Sec. IV-A: the tracking term's x_ref).
+the horizon's reference states at its points.
 
-The speed ramps from the current speed towards the target speed with bounded acceleration,
-slows for curvature and stops at the goal (or at an earlier stop, a red light's line).
+The paper's tracking points (Sec. III-A-2: spaced by the time step and the speed, adapted to the
+vehicle's current speed) are the x_ref,tau of the OCP's tracking term (Sec. IV-C, the cost J).
+Here the speed ramps from the current speed towards the target speed with bounded
+acceleration, slows for curvature and stops at the goal (or at an earlier stop, a red light's
+line); the curve limit and the stop are not in the paper.
 """
 
 from __future__ import annotations

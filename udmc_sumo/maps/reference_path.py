@@ -55,9 +55,9 @@ class PathConfig:
     junction lane of a few centimetres at every lane-section boundary and between roads joined
     end to end (0.1-1.5 m on the built-in maps and Town03), where the road's lines go on."""
     window: float = 10.0
-    """With a hint, ``project`` searches s in [hint - window, hint + window] [m]: one control
-    step moves far less, and the other pass of a path that comes back (U-turn, the same
-    junction twice) lies far outside."""
+    """With a hint, ``local_coordinates`` searches s in [hint - window, hint + window] [m]: one
+    control step moves far less, and the other pass of a path that comes back (U-turn, the
+    same junction twice) lies far outside."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("sample_step", "min_knot_gap", "window"),
