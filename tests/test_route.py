@@ -12,20 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from udmc_sumo.maps.network import RoadNetwork, wrap_angle
-from udmc_sumo.maps.opendrive import convert
-from udmc_sumo.maps.route import (
-    GraphConfig,
-    HorizonConfig,
-    LaneGraph,
-    LaneLineConfig,
-    PathConfig,
-    ReferencePath,
-    Waypoint,
-    lane_lines,
-    reference_horizon,
-    speed_profile,
-)
+from udmc_sumo.angles import wrap_angle
+from udmc_sumo.control.reference import SpeedProfileConfig, reference_horizon, speed_profile
+from udmc_sumo.maps.lane_graph import GraphConfig, LaneGraph, Waypoint
+from udmc_sumo.maps.lane_lines import LaneLineConfig, lane_lines
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
+from udmc_sumo.maps.reference_path import PathConfig, ReferencePath
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import load_scenario
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
@@ -79,7 +72,7 @@ def _max_lane_offset(path: ReferencePath) -> float:
 
 
 def _heading_jumps(path: ReferencePath) -> np.ndarray:
-    return np.abs([wrap_angle(d) for d in np.diff(path.sample_heading)])
+    return np.abs([wrap_angle(d) for d in np.diff(path.heading_at(path.sample_s))])
 
 
 # -- configs -----------------------------------------------------------------------------------
@@ -89,9 +82,14 @@ def _heading_jumps(path: ReferencePath) -> np.ndarray:
     (lambda: GraphConfig(min_change_length=50.0), "min_change_length"),
     (lambda: PathConfig(sample_step=0.0), "sample_step"),
     (lambda: PathConfig(smoothing=-1.0), "smoothing"),
-    (lambda: HorizonConfig(a_max=float("nan")), "a_max"),
-    (lambda: HorizonConfig(d_max=-3.0), "d_max"),
+    (lambda: SpeedProfileConfig(a_max=float("nan")), "a_max"),
+    (lambda: SpeedProfileConfig(d_max=-3.0), "d_max"),
     (lambda: LaneLineConfig(turn_angle=0.0), "turn_angle"),
+    (lambda: LaneLineConfig(turn_angle=4.0), "turn_angle"),
+    (lambda: LaneLineConfig(max_tilt=2.0), "max_tilt"),
+    (lambda: LaneLineConfig(vclass=""), "vclass"),
+    (lambda: GraphConfig(vclass="car"), "vclass"),
+    (lambda: PathConfig(window=float("inf")), "window"),
 ])
 def test_configs_reject_bad_values_naming_the_field(make, name: str) -> None:
     with pytest.raises(ValueError, match=name):
@@ -231,11 +229,36 @@ def test_projection(paths: dict[str, ReferencePath]) -> None:
     path = paths["roundabout"]
     for s in (5.0, 70.0, 110.0, 150.0, 200.0):
         p = path.position(s)
-        h = path.heading(s)
+        h = path.heading_at(s)
         q = p + 0.8 * np.array([-math.sin(h), math.cos(h)])
-        s_est, d = path.project(q)
+        s_est, d = path.local_coordinates(q)
         assert s_est == pytest.approx(s, abs=0.05) and d == pytest.approx(0.8, abs=0.02)
-        assert path.project(p - (q - p), s_hint=s - 2.0)[1] == pytest.approx(-0.8, abs=0.02)
+        assert path.local_coordinates(p - (q - p), s_hint=s - 2.0)[1] == pytest.approx(-0.8,
+                                                                                     abs=0.02)
+
+
+def test_lane_frame_verbs_match_a_lane(paths: dict[str, ReferencePath]) -> None:
+    # The path answers in its frame as a Lane does in its own: position(s, r) and
+    # local_coordinates are inverse, r positive to the left of heading_at.
+    path = paths["sig_inter"]
+    s = np.array([3.0, 40.0, 70.0, 100.0])
+    for r in (-1.2, 0.0, 0.9):
+        pts = path.position(s, r)
+        assert pts.shape == (4, 2)
+        for si, p in zip(s, pts, strict=True):
+            s_est, r_est = path.local_coordinates(p, s_hint=float(si))
+            assert s_est == pytest.approx(si, abs=0.05) and r_est == pytest.approx(r, abs=0.02)
+    h = path.heading_at(70.0)
+    left = path.position(70.0, 1.5) - path.position(70.0)
+    assert left == pytest.approx(1.5 * np.array([-math.sin(h), math.cos(h)]))
+    assert path.position(70.0, np.array(0.0)) == pytest.approx(path.position(70.0))
+    assert path.heading_at(s) == pytest.approx(path.heading(s))
+    assert path.local_coordinates(pts[1]) == path.project(pts[1])
+    # width_at: the width of the lane the path is on, scalar or per s.
+    assert path.width_at(40.0) == path.lane_at(40.0).width
+    widths = path.width_at(s)
+    assert widths.shape == (4,)
+    assert widths.tolist() == [path.lane_at(float(v)).width for v in s]
 
 
 def test_projection_with_hint_never_jumps_to_the_other_pass(
@@ -272,7 +295,7 @@ def test_projection_with_hint_never_jumps_to_the_other_pass(
 # -- horizon reference -----------------------------------------------------------------------
 def test_horizon_from_standstill_advances_with_bounded_acceleration(
         paths: dict[str, ReferencePath]) -> None:
-    path, cfg, dt = paths["ml_acc"], HorizonConfig(a_max=2.0), 0.05
+    path, cfg, dt = paths["ml_acc"], SpeedProfileConfig(a_max=2.0), 0.05
     ref = reference_horizon(path, 100.0, 0.0, 12.5, n=10, dt=dt, config=cfg)
     assert ref.shape == (11, 6) and np.all(ref[:, 4:] == 0.0)
     assert ref[0, :2] == pytest.approx(path.position(100.0))
@@ -296,7 +319,7 @@ def test_horizon_at_target_speed_is_spaced_by_it(paths: dict[str, ReferencePath]
 
 
 def test_horizon_stops_at_the_goal(paths: dict[str, ReferencePath]) -> None:
-    path, cfg, dt = paths["ml_acc"], HorizonConfig(d_max=3.0), 0.05
+    path, cfg, dt = paths["ml_acc"], SpeedProfileConfig(d_max=3.0), 0.05
     s, v = speed_profile(path, path.end_s - 30.0, 12.5, 12.5, n=400, dt=dt, config=cfg)
     assert np.all(s <= path.end_s + 1e-9) and np.all(np.diff(s) >= 0.0)
     assert np.all(np.diff(v) >= -cfg.d_max * dt - 1e-9)
@@ -307,7 +330,7 @@ def test_horizon_stops_at_the_goal(paths: dict[str, ReferencePath]) -> None:
 
 
 def test_horizon_slows_for_curvature(paths: dict[str, ReferencePath]) -> None:
-    cfg = HorizonConfig(a_lat_max=2.0)
+    cfg = SpeedProfileConfig(a_lat_max=2.0)
     for name in ("roundabout", "ml_acc", "mix_t_u"):
         path = paths[name]
         for s0 in np.arange(0.0, path.end_s - 5.0, 7.0):
