@@ -97,3 +97,16 @@ def test_heavy_packages_stay_in_their_rooms(package: str) -> None:
                  if _room(path) not in rooms
                  and any(_within(m, package) for m in imported_modules(path)))
     assert not bad, f"{package} imported outside {'/, '.join(rooms)}/: {bad}"
+
+
+def test_sumolib_objects_stay_in_maps_and_sim() -> None:
+    # RoadNetwork keeps its sumolib net for maps/ and sim/; any other room reads the project's
+    # own types (Connection, StopLine, Lane) instead.
+    bad = []
+    for path in SOURCES:
+        if _room(path) in ("maps", "sim"):
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        if any(isinstance(n, ast.Attribute) and n.attr == "sumolib_net" for n in ast.walk(tree)):
+            bad.append(str(path.relative_to(PACKAGE)))
+    assert not bad, f"sumolib objects used outside maps/ and sim/: {bad}"
