@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from udmc_sumo.control.vehicle_model import VehicleParams, rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import ScenarioError, load_scenario
+from udmc_sumo.vehicle import VehicleParams, rollout_numpy
 
 BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
 

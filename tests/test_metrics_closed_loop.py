@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import EpisodeResult, run_episode
 from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import load_scenario
+from udmc_sumo.vehicle import VehicleParams
 
 CAR = VehicleParams()
 DT = 0.05

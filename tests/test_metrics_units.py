@@ -10,7 +10,6 @@ import subprocess
 import numpy as np
 import pytest
 
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command
 from udmc_sumo.experiments.episode import load_network, plan_route
 from udmc_sumo.maps.network import Marking, RoadNetwork
@@ -32,6 +31,7 @@ from udmc_sumo.metrics.ttc import time_to_collision
 from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind, Observation
 from udmc_sumo.scenario import load_scenario
 from udmc_sumo.sumo_install import sumo_binary
+from udmc_sumo.vehicle import VehicleParams
 
 DT = 0.05
 CAR = VehicleParams()

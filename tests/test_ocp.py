@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp
-from udmc_sumo.control.vehicle_model import step_numpy
+from udmc_sumo.vehicle import step_numpy
 
 N, DT, V = 10, 0.05, 10.0
 

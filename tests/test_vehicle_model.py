@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from udmc_sumo.control.vehicle_model import (
+from udmc_sumo.vehicle import (
     VehicleParams,
     rollout_numpy,
     step_casadi,

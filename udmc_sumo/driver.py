@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from udmc_sumo.control.vehicle_model import VehicleParams
+from udmc_sumo.vehicle import VehicleParams
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.network import RoadNetwork, Route

@@ -21,7 +21,7 @@ import numpy as np
 
 from udmc_sumo.control import potentials as pf
 from udmc_sumo.control.potentials import PotentialConfig
-from udmc_sumo.control.vehicle_model import VehicleParams, step_casadi, step_numpy
+from udmc_sumo.vehicle import VehicleParams, step_casadi, step_numpy
 
 log = logging.getLogger(__name__)
 

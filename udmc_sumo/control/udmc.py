@@ -22,7 +22,6 @@ import numpy as np
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.right_of_way import RightOfWayConfig, must_yield, yield_points
-from udmc_sumo.control.vehicle_model import rollout_numpy
 from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.maps.route import (
     HorizonConfig,
@@ -32,6 +31,7 @@ from udmc_sumo.maps.route import (
     speed_profile,
 )
 from udmc_sumo.observation import Agent, LightState, Observation
+from udmc_sumo.vehicle import rollout_numpy
 
 if TYPE_CHECKING:
     from udmc_sumo.prediction import Predictor

@@ -21,7 +21,6 @@ import numpy as np
 import pandas as pd
 
 from udmc_sumo import __version__
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, Driver, DriverContext
 from udmc_sumo.maps.network import RoadNetwork, Route
 from udmc_sumo.maps.opendrive import convert
@@ -33,6 +32,7 @@ from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic
+from udmc_sumo.vehicle import VehicleParams
 
 log = logging.getLogger(__name__)
 

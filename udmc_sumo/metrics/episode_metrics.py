@@ -22,7 +22,6 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command
 from udmc_sumo.maps.network import RoadNetwork, Route
 from udmc_sumo.metrics.collisions import CollisionMonitor
@@ -35,6 +34,7 @@ from udmc_sumo.metrics.rules import RuleMonitor
 from udmc_sumo.metrics.timing import TimingMonitor
 from udmc_sumo.metrics.ttc import TtcMonitor
 from udmc_sumo.observation import Observation
+from udmc_sumo.vehicle import VehicleParams
 
 DEFAULT_CONFIG = MetricsConfig()
 

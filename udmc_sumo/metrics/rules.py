@@ -41,13 +41,13 @@ from typing import Any
 
 import numpy as np
 
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.maps.network import Lane, LaneMatch, Marking, RoadNetwork, Route, StopLine
 from udmc_sumo.metrics.config import MetricsConfig
 from udmc_sumo.metrics.events import Detail, Event, EventTracker
 from udmc_sumo.metrics.facts import StepFacts
 from udmc_sumo.metrics.geometry import wheel_points
 from udmc_sumo.observation import LightState, Observation
+from udmc_sumo.vehicle import VehicleParams
 
 POINT_NAMES = ("centre", "front_left", "front_right", "rear_left", "rear_right")
 

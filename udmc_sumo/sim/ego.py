@@ -1,7 +1,7 @@
 """The ego vehicle in SUMO: inserted with its full route, then driven by SUMO or moved by us.
 
 In ``EgoMode.MOVED`` the Driver's control ``[a, delta]`` is integrated with the dynamic bicycle
-model (``control.vehicle_model``, the same function the MPC uses) and the ego is placed at the new
+model (``udmc_sumo.vehicle``, the same function the MPC uses) and the ego is placed at the new
 pose with ``moveToXY``, so SUMO's traffic sees it where the model says it is and reacts to it.
 """
 
@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from udmc_sumo.control.vehicle_model import VehicleParams, step_numpy
 from udmc_sumo.driver import EgoMode
 from udmc_sumo.sim.convert import (
     centre_from_front,
@@ -22,6 +21,7 @@ from udmc_sumo.sim.convert import (
     wrap_angle,
     yaw_from_sumo,
 )
+from udmc_sumo.vehicle import VehicleParams, step_numpy
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.network import Route

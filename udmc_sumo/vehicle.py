@@ -1,4 +1,4 @@
-"""The dynamic bicycle model of the paper (eq. ``eq:bicycle_dynamics``), written once.
+"""The dynamic bicycle model of the paper (eq. 1, ``eq:bicycle_dynamics``), written once.
 
 The same function body serves NumPy (the ego's integration in the simulation, baselines) and
 CasADi (the OCP): it only uses ``+ - * /`` and the ``cos``/``sin`` of the math module it is given.
