@@ -49,7 +49,7 @@ class RecordingUDMC(UDMCDriver):
         self.ours_ms.append((time.perf_counter() - t0) * 1e3)
         x, u = self.last_guess
         self.inputs.append((self.last_params.copy(), observation.ego.copy(), (x.copy(), u.copy()),
-                            command.solver["prep_ms"]))
+                            command.solver.prep_ms))
         return command
 
 

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from udmc_sumo.driver import Command
+from udmc_sumo.driver import Command, SolverStats
 from udmc_sumo.experiments.episode import load_network, plan_route
 from udmc_sumo.maps.network import Marking, RoadNetwork
 from udmc_sumo.metrics.comfort import ComfortMonitor
@@ -113,8 +113,12 @@ def test_comfort_constant_jerk_and_circle() -> None:
 
 def test_timing_and_solver_failures() -> None:
     mon = TimingMonitor()
-    for ms, solver in [(10.0, {"success": True}), (20.0, {"success": False}), (30.0, {}),
-                       (40.0, {"success": False, "status": "Maximum_Iterations_Exceeded"})]:
+    def stats(success: bool, status: str = "") -> SolverStats:
+        return SolverStats(status=status, success=success, iterations=5, solve_ms=1.0,
+                           prep_ms=0.5, fallback=not success)
+
+    for ms, solver in [(10.0, stats(True)), (20.0, stats(False)), (30.0, None),
+                       (40.0, stats(False, "Maximum_Iterations_Exceeded"))]:
         mon.step(Command(solver=solver), ms)
     s = mon.summary()
     assert s["solver_failures"] == 2 and s["solver_steps"] == 3

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -13,7 +13,6 @@ from udmc_sumo.vehicle import VehicleParams
 if TYPE_CHECKING:
     from udmc_sumo.maps.network import RoadNetwork, Route
     from udmc_sumo.observation import Observation
-    from udmc_sumo.scenario import Scenario
 
 
 class EgoMode(StrEnum):
@@ -27,19 +26,38 @@ class EgoMode(StrEnum):
 
 @dataclass(frozen=True)
 class DriverContext:
-    """What a Driver learns once, before the first step."""
+    """What a Driver learns once, before the first step: the map, its own route and car, and
+    the control period. Not the scenario: the other agents' scripted routes and goals are what
+    a real car would not know, so a Driver sees them only through the Observations."""
 
-    scenario: Scenario
     network: RoadNetwork
     route: Route
     dt: float
+    """Control period, the one time step of the closed loop [s]."""
     vehicle: VehicleParams
     target_speed: float
     """[m/s]"""
     seed: int
 
 
-@dataclass
+@dataclass(frozen=True)
+class SolverStats:
+    """How one step's optimisation went (do-mpc's ``store_solver_stats``)."""
+
+    status: str
+    """The solver's own return status."""
+    success: bool
+    """The solver returned a usable solution; a step without one is a solver failure."""
+    iterations: int
+    solve_ms: float
+    """Wall time of the solve (retries included) [ms]."""
+    prep_ms: float
+    """Wall time from the Observation to the filled parameters [ms]."""
+    fallback: bool
+    """The control came from the fallback (previous plan or braking), not from this solve."""
+
+
+@dataclass(frozen=True)
 class Command:
     """A Driver's answer for one step. Baselines fill what they have."""
 
@@ -50,9 +68,9 @@ class Command:
     predictions: dict[str, np.ndarray] = field(default_factory=dict)
     """Agent id -> predicted ``[x, y, yaw]`` rows used by the plan."""
     potentials: dict[str, float] = field(default_factory=dict)
-    """Per-term cost values (``F_NR``, ``F_VE``, ...)."""
-    solver: dict[str, Any] = field(default_factory=dict)
-    """Solver statistics: ``status``, ``success``, ``iterations``, ``solve_ms``."""
+    """Per-term cost values of the plan, by the names of ``control.cost.COST_TERMS``."""
+    solver: SolverStats | None = None
+    """``None`` for Drivers without a solver."""
 
 
 class Driver(Protocol):

@@ -22,7 +22,7 @@ import numpy as np
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.right_of_way import RightOfWayConfig, must_yield, yield_points
-from udmc_sumo.driver import Command, DriverContext, EgoMode
+from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
 from udmc_sumo.maps.route import (
     HorizonConfig,
     LaneLines,
@@ -176,9 +176,9 @@ class UDMCDriver:
         return Command(
             control=self._u_prev.copy(), planned_states=planned, predictions=predictions,
             potentials=res.terms,
-            solver={"success": res.success, "status": res.status,
-                    "iterations": res.iterations, "solve_ms": res.solve_ms,
-                    "prep_ms": prep_ms},
+            solver=SolverStats(status=res.status, success=res.success,
+                               iterations=res.iterations, solve_ms=res.solve_ms,
+                               prep_ms=prep_ms, fallback=not res.success),
         )
 
     def _lines(self, s_steps: np.ndarray) -> LaneLines:

@@ -122,8 +122,8 @@ def run_episode(
             with session.quiet():
                 traffic.start_lights()
             observer = Observer(session, network, route, ego, observer_config)
-            driver.reset(DriverContext(scenario=scenario, network=network, route=route, dt=dt,
-                                       vehicle=vehicle, target_speed=scenario.target_speed,
+            driver.reset(DriverContext(network=network, route=route, dt=dt, vehicle=vehicle,
+                                       target_speed=scenario.target_speed,
                                        seed=seed))
             _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
                          stop_on_collision, progress)
@@ -217,9 +217,9 @@ def _row(obs: Observation, command: Command, ego: Ego, step_ms: float) -> dict[s
             row[key] = d
     for name, value in command.potentials.items():
         row[f"pf_{name}"] = float(value)
-    if command.solver:
-        row["solver_success"] = bool(command.solver.get("success", True))
-        row["solver_iterations"] = int(command.solver.get("iterations", 0))
+    if command.solver is not None:
+        row["solver_success"] = command.solver.success
+        row["solver_iterations"] = command.solver.iterations
     return row
 
 

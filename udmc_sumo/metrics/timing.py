@@ -1,7 +1,7 @@
 """Compute time per step: wall time of ``Driver.step`` [ms], and the Driver's solver failures.
 
-A solver failure is a step whose ``Command.solver["success"]`` is ``False``; Drivers without a
-solver report nothing and have none.
+A solver failure is a step whose ``Command.solver.success`` is ``False``; Drivers without a
+solver (``Command.solver is None``) report nothing and have none.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ class TimingMonitor:
     def step(self, command: Command, step_ms: float) -> dict[str, Any]:
         self.step_ms.append(float(step_ms))
         failed = False
-        if "success" in command.solver:
+        if command.solver is not None:
             self.solver_steps += 1
-            failed = command.solver["success"] is False
+            failed = not command.solver.success
             self.solver_failures += failed
         return {"solver_failed": failed}
 
