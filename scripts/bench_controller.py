@@ -59,7 +59,7 @@ def replay_paper(driver: RecordingUDMC) -> tuple[list[float], int]:
     assert driver.ocp is not None
     ctx = driver.context
     paper = UdmcOcp(replace(driver.ocp.config, solver="ipopt", max_iter=30,
-                            paper_solver_options=True), ctx.vehicle)
+                            paper_solver_options=True), ctx.vehicle, driver.ocp.rules, ctx.dt)
     plan: tuple[np.ndarray, np.ndarray] | None = None
     times, failures = [], 0
     for params, ego, guess, prep_ms in driver.inputs:

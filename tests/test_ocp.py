@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp
-from udmc_sumo.vehicle import step_numpy
+from udmc_sumo.control.rules.switches import RulesConfig
+from udmc_sumo.vehicle import VehicleParams, step_numpy
 
 N, DT, V = 10, 0.05, 10.0
 
 
 @pytest.fixture(scope="module")
 def ocp() -> UdmcOcp:
-    return UdmcOcp(OcpConfig())
+    return UdmcOcp(OcpConfig(), VehicleParams(), RulesConfig(), DT)
 
 
 def straight_road(ocp: UdmcOcp, x0: np.ndarray, u_prev: np.ndarray,

@@ -11,21 +11,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from udmc_sumo.control.potentials import (
-    TERMS,
-    PotentialConfig,
-    ego_circles,
-    f_cr,
-    f_nr,
-    f_pd,
-    f_tl,
-    f_ttc,
-    f_vc,
-    f_ve,
-    lateral_coordinate,
-    line_gap,
-    vpf_offsets,
-)
+from udmc_sumo.control.potentials.agents import ego_circles, f_pd, f_ttc, f_vc, f_ve
+from udmc_sumo.control.potentials.config import PotentialConfig
+from udmc_sumo.control.potentials.geometry import lateral_coordinate, line_gap
+from udmc_sumo.control.potentials.lanes import f_cr, f_nr
+from udmc_sumo.control.potentials.lights import f_tl
 
 CFG = PotentialConfig()
 EDGE = 1.75  # half of the paper's lane width w_R = 3.5 m
@@ -77,8 +67,7 @@ def assert_finite_with_gradient(build: Callable[[Any], Any], state: list[float])
 
 def test_defaults_are_table_ii() -> None:
     table = {"a_nr": 100.0, "b_nr": 2.0, "a_cr": 10.0, "b_cr": 0.5, "a_v": 500.0, "b_v": 1.0}
-    table |= {"r_a": 2.4, "r_b": 1.0, "w_r": 3.5, "a_tl1": 200.0, "a_tl2": 1000.0}
-    table["r_offset"] = 0.25
+    table |= {"r_a": 2.4, "r_b": 1.0, "a_tl1": 200.0, "a_tl2": 1000.0}
     for name, value in table.items():
         assert getattr(CFG, name) == value, name
     assert (CFG.nr_floor, CFG.nr_range, CFG.r_v) == (0.1, 1.5, 1.4)
@@ -88,7 +77,7 @@ def test_defaults_are_table_ii() -> None:
 
 POSITIVE_FIELDS = [
     *("a_nr", "b_nr", "nr_floor", "a_cr", "b_cr", "cr_eps", "a_v", "r_a", "r_b", "r_v"),
-    *("eps_q", "eps_d2", "a_t", "t_alarm", "v_eps", "a_pd", "r_pd", "a_tl1", "tl_floor", "w_r"),
+    *("eps_q", "eps_d2", "a_t", "t_alarm", "v_eps", "a_pd", "r_pd", "a_tl1", "tl_floor"),
 ]
 
 
@@ -101,17 +90,10 @@ def test_config_rejects_non_positive_fields_by_name(field: str) -> None:
 
 
 def test_config_cross_checks() -> None:
-    assert PotentialConfig(r_offset=0.0).r_offset == 0.0  # no relaxation is allowed
-    with pytest.raises(ValueError, match="r_offset"):
-        PotentialConfig(r_offset=-0.1)
     with pytest.raises(ValueError, match="nr_floor"):
         PotentialConfig(nr_floor=1.5)
     with pytest.raises(ValueError, match="b_t"):
         PotentialConfig(t_alarm=30.0)  # e^(900) would overflow a double
-
-
-def test_terms_registry() -> None:
-    assert TERMS == ("F_NR", "F_CR", "F_VE", "F_VC", "F_TTC", "F_PD", "F_TL")
 
 
 def test_lateral_coordinate_is_positive_to_the_left() -> None:
@@ -138,13 +120,6 @@ def test_circles_lie_along_the_heading() -> None:
     (xf, yf), (xr, yr) = ego_circles(1.0, 2.0, math.pi / 2, CFG)
     assert (xf, yf) == pytest.approx((1.0, 3.4))
     assert (xr, yr) == pytest.approx((1.0, 0.6))
-
-
-def test_vpf_offsets() -> None:
-    assert vpf_offsets(3.5, CFG) == pytest.approx(2.0)
-    assert vpf_offsets(3.0, PotentialConfig(r_offset=0.5)) == pytest.approx(2.0)
-    with pytest.raises(ValueError, match="lane_width"):
-        vpf_offsets(0.0, CFG)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -448,7 +423,7 @@ BUILDERS: dict[str, Callable[[Any], Any]] = {
 }
 
 
-@pytest.mark.parametrize("term", TERMS)
+@pytest.mark.parametrize("term", BUILDERS)
 def test_float_sx_and_mx_agree(term: str) -> None:
     state = [1.0, 0.2, 0.1, 8.0, 0.1, 0.05]
     as_float = BUILDERS[term](state)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from udmc_sumo.control.right_of_way import (
+from udmc_sumo.control.rules.right_of_way import (
     RightOfWayConfig,
     crossing_time,
     must_yield,

@@ -1,4 +1,5 @@
-"""The UDMC optimal control problem (paper eqs. ``basic_cost`` and ``NMPCOptProb``), built once.
+"""The UDMC optimal control problem (paper eqs. 29 ``basic_cost`` and 30 ``NMPCOptProb``), built
+once.
 
 Direct multiple shooting over N steps of the dynamic bicycle model: the decision vector is
 ``[x_0, u_0, x_1, u_1, ..., x_N]`` (stage-ordered, which structure-exploiting solvers such as
@@ -6,7 +7,8 @@ fatrop detect), the constraints are the dynamics gaps ``x_{k+1} - f(x_k, u_k)`` 
 rates, stage by stage. Everything that changes from step to step -- the initial state, the
 reference, the lane lines of every horizon step, the predicted agents in fixed masked slots, the
 leader, the light -- is a parameter, so the NLP and its derivatives are generated once per
-configuration and each control step only fills one parameter vector.
+configuration and each control step only fills one parameter vector. The cost is the table of
+``control.cost``.
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from udmc_sumo.control import potentials as pf
-from udmc_sumo.control.potentials import PotentialConfig
+from udmc_sumo.checks import check_choice, check_positive, check_range
+from udmc_sumo.control.cost import active_terms, make_stage
+from udmc_sumo.control.potentials.config import PotentialConfig
+from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.vehicle import VehicleParams, step_casadi, step_numpy
 
 log = logging.getLogger(__name__)
@@ -29,19 +33,25 @@ NX, NU = 6, 2
 NXA = NX + NU
 """The NLP's stage state: the vehicle state plus the previous input, so the input-rate limit is
 a constraint of one stage (``u_k - x~_k[6:]``), which structure-exploiting solvers require."""
-TERMS = ("F_NR", "F_CR", "F_V", "F_TTC", "F_PD", "F_TL")
 _IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+SOLVERS = ("fatrop", "ipopt")
+VEHICLE_SHAPES = ("ellipse", "double-circle")
+_PARKED_M = 1e3
+"""An unused agent slot is parked this far from the ego (in x and y) [m]."""
+_NO_LINE_M = 100.0
+"""An unused lane-line slot lies this far to the side [m]."""
+_NO_LIGHT_HALF_WIDTH = 1.75
+"""Lateral walls of the switched-off TL field [m] (any positive value is well posed)."""
 
 
 @dataclass(frozen=True)
 class OcpConfig:
     """Structure, weights, bounds and solver of the OCP. Fields marked *structural* change the
-    NLP's shape; all others may differ between two OCPs of the same structure."""
+    NLP's shape; all others may differ between two OCPs of the same structure. The step Ts is
+    the control period of the closed loop (``DriverContext.dt``), given to ``UdmcOcp``."""
 
     horizon: int = 10
     """N, number of control steps (structural)."""
-    dt: float = 0.05
-    """Ts [s] (structural)."""
     max_vehicles: int = 8
     """Vehicle slots (structural); the nearest ones are used."""
     max_pedestrians: int = 4
@@ -52,15 +62,6 @@ class OcpConfig:
     """``ellipse`` (F_VE, the paper's choice) or ``double-circle`` (F_VC) (structural)."""
     use_ttc: bool = True
     """Add F_TTC for the leader (structural; ``False`` is the paper's w/o-TTC ablation)."""
-    overtake_bias: float = 0.3
-    """[m] The leader's TTC field is centred this far to its right, so that a blocked ego
-    prefers to pass on the left (right-hand traffic) instead of balancing on the symmetric
-    saddle behind it. Not in the paper; 0 switches it off."""
-    wheel_nr_range: float = 0.5
-    """[m] Non-crossable lines also repel the wheels on their side within this distance (a
-    short-range copy of F_NR; 0 switches it off). Not in the paper."""
-    wheel_nr_floor: float = 0.05
-    """[m] Floor of that wheel field (its ``nr_floor``)."""
     q_lon: float = 1.0
     """Longitudinal position error weight [1/m^2] (along the reference heading)."""
     q_lat: float = 2.0
@@ -76,18 +77,18 @@ class OcpConfig:
     q_terminal: float = 5.0
     """Factor on the tracking weights of the last state x_N: a short horizon (0.5 s) needs it
     to damp lateral corrections (the authors' code left x_N out of the cost entirely)."""
-    r_a: float = 1.0
-    """Acceleration weight (R)."""
-    r_delta: float = 1.0
-    """Steering weight (R)."""
-    rd_a: float = 1.0
-    """Acceleration-rate weight (R_d), per step."""
-    rd_delta: float = 1000.0
-    """Steering-rate weight (R_d), per step."""
+    r_accel: float = 1.0
+    """Acceleration weight (R) [s^4/m^2]."""
+    r_steer: float = 1.0
+    """Steering weight (R) [1/rad^2]."""
+    rd_accel: float = 1.0
+    """Acceleration-rate weight (R_d), per step [s^4/m^2]."""
+    rd_steer: float = 1000.0
+    """Steering-rate weight (R_d), per step [1/rad^2]."""
     a_min: float = -6.0
-    """[m/s^2]"""
+    """Acceleration bound, braking [m/s^2] (negative)."""
     a_max: float = 3.0
-    """[m/s^2]"""
+    """Acceleration bound [m/s^2]."""
     delta_max: float = 0.7
     """Steering bound [rad]."""
     da_max: float = 0.9
@@ -106,29 +107,33 @@ class OcpConfig:
     """With fatrop: solve again with IPOPT (same guess) when fatrop fails; only a failure of
     both counts. Fatrop is about twice as fast but fails more often in crowded scenes."""
     max_iter: int = 30
-    """Iteration limit (the authors used 30 with IPOPT)."""
+    """IPOPT's iteration limit (the authors used 30)."""
     tol: float = 1e-6
-    """Solver tolerance."""
+    """Solver tolerance [-]."""
     paper_solver_options: bool = False
     """Use the authors' IPOPT options (tol 1e-8, acceptable_tol 1e-8), for comparisons."""
     potentials: PotentialConfig = field(default_factory=PotentialConfig)
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "max_iter", "line_slots"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1")
+        for name in ("horizon", "max_iter", "line_slots", "fatrop_max_iter"):
+            check_range(self, name, 1, integer=True)
         for name in ("max_vehicles", "max_pedestrians"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be non-negative")
-        if self.dt <= 0:
-            raise ValueError("dt must be positive")
-        if self.vehicle_shape not in ("ellipse", "double-circle"):
-            raise ValueError(f"vehicle_shape must be 'ellipse' or 'double-circle', "
-                             f"got {self.vehicle_shape!r}")
-        if self.solver not in ("ipopt", "fatrop"):
-            raise ValueError(f"solver must be 'ipopt' or 'fatrop', got {self.solver!r}")
-        if not self.a_min < 0 < self.a_max:
-            raise ValueError("a_min < 0 < a_max required")
+            check_range(self, name, 0, integer=True)
+        check_choice(self, "vehicle_shape", VEHICLE_SHAPES)
+        check_choice(self, "solver", SOLVERS)
+        for name in ("use_ttc", "ipopt_retry", "paper_solver_options"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"OcpConfig.{name} must be True or False, "
+                                 f"got {getattr(self, name)!r}")
+        check_positive(self, ("q_terminal", "a_max", "delta_max", "da_max", "ddelta_max", "tol"),
+                       ("q_lon", "q_lat", "q_yaw", "q_v", "q_vy", "r_accel", "r_steer",
+                        "rd_accel", "rd_steer"))
+        check_range(self, "a_min", high=0.0)
+        if self.a_min == 0.0:
+            raise ValueError("OcpConfig.a_min must be negative, got 0.0")
+        if not isinstance(self.potentials, PotentialConfig):
+            raise ValueError(f"OcpConfig.potentials must be a PotentialConfig, "
+                             f"got {self.potentials!r}")
 
 
 class ParamLayout:
@@ -164,7 +169,7 @@ class ParamLayout:
         return out
 
 
-@dataclass
+@dataclass(frozen=True)
 class OcpResult:
     u: np.ndarray
     """(N, 2) controls"""
@@ -176,15 +181,20 @@ class OcpResult:
     solve_ms: float
     cost: float
     terms: dict[str, float]
+    """Each cost term of the plan summed over the horizon, by its ``control.cost`` name."""
     lam_g: np.ndarray | None = None
 
 
 class UdmcOcp:
     """The NLP, its solver and the per-term potential evaluator, built once."""
 
-    def __init__(self, config: OcpConfig = OcpConfig(),
-                 vehicle: VehicleParams = VehicleParams()) -> None:
-        self.config, self.vehicle = config, vehicle
+    def __init__(self, config: OcpConfig, vehicle: VehicleParams, rules: RulesConfig,
+                 dt: float) -> None:
+        if not dt > 0:
+            raise ValueError(f"UdmcOcp: dt must be > 0 s, got {dt!r}")
+        self.config, self.vehicle, self.rules, self.dt = config, vehicle, rules, float(dt)
+        self.terms = active_terms(config)
+        """The rows of the cost table in this OCP, in the order ``OcpResult.terms`` lists."""
         t0 = time.perf_counter()
         self.layout = self._make_layout()
         self._build()
@@ -212,57 +222,6 @@ class UdmcOcp:
         lay.add("tl", 6)  # c_TL, stop px, py, phi, left edge, right edge
         return lay
 
-    def _stage_terms(self, xk: ca.SX, k: int, P: dict[str, ca.SX]) -> list[ca.SX]:
-        """Potential terms at horizon step k+1 (state ``xk``), in ``TERMS`` order."""
-        c, cfg = self.config, self.config.potentials
-        px, py, yaw = xk[0], xk[1], xk[2]
-        ref = P["ref"][k, :]
-        r = pf.lateral_coordinate(px, py, ref[0], ref[1], ref[2])
-        # Lateral offsets of the wheels from the centre, in the reference frame: the centre
-        # alone (the paper) lets a wheel cross a solid line while the car turns.
-        dpsi = yaw - ref[2]
-        sd, cd = ca.sin(dpsi), ca.cos(dpsi)
-        half_w = 0.5 * self.vehicle.width
-        wheel_cfg = replace(cfg, nr_range=c.wheel_nr_range, nr_floor=c.wheel_nr_floor)
-        f_nr = f_cr = 0
-        for j in range(c.line_slots):
-            off = P["line_offset"][k, j]
-            # The free side of a line is the side of the reference path (offset sign).
-            side = ca.sign(off) + (off == 0)
-            f_nr += P["line_nr"][k, j] * pf.f_nr(side * (off - r), cfg)
-            f_cr += P["line_cr"][k, j] * pf.f_cr(off - r, cfg)
-            if c.wheel_nr_range > 0:
-                for lon in (self.vehicle.lf, -self.vehicle.lr):
-                    r_wheel = r + lon * sd + side * half_w * cd
-                    f_nr += P["line_nr"][k, j] * pf.f_nr(side * (off - r_wheel), wheel_cfg)
-        ego = ca.vertcat(px, py, yaw)
-        f_v = 0
-        for i in range(c.max_vehicles):
-            ax, ay, ayaw = (P["veh"][i, 3 * k + m] for m in range(3))
-            mask, ra, rb, infl = (P["veh_shape"][i, m] for m in range(4))
-            if c.vehicle_shape == "ellipse":
-                f_v += mask * pf.f_ve(ego, ax, ay, ayaw, cfg, r_a=ra, r_b=rb, inflate=infl)
-            else:
-                f_v += mask * pf.f_vc(ego, ax, ay, ayaw, cfg)
-        f_ttc = 0
-        if c.use_ttc:
-            lx = P["lead"][k, 0] + c.overtake_bias * ca.sin(ref[2])
-            ly = P["lead"][k, 1] - c.overtake_bias * ca.cos(ref[2])
-            info = P["lead_info"]
-            # TTC between bumpers, not centres (``lead`` holds the leader's rear point): with
-            # centre distances a slowly closing car only "alarms" once the bodies overlap.
-            half = 0.5 * self.vehicle.length
-            front = ca.vertcat(px + half * ca.cos(yaw), py + half * ca.sin(yaw), yaw, xk[3])
-            f_ttc = info[0] * pf.f_ttc(front, lx, ly, info[1], info[2], cfg)
-        f_pd = 0
-        for i in range(c.max_pedestrians):
-            f_pd += P["ped_shape"][i, 0] * pf.f_pd(ego, P["ped"][i, 2 * k], P["ped"][i, 2 * k + 1],
-                                                   cfg, inflate=P["ped_shape"][i, 1])
-        tl = P["tl"]
-        f_tl = tl[0] * pf.f_tl(ego, tl[1], tl[2], tl[3], tl[4], tl[5], cfg,
-                               front_offset=0.5 * self.vehicle.length)
-        return [f_nr, f_cr, f_v, f_ttc, f_pd, f_tl]
-
     def _build(self) -> None:
         c, n = self.config, self.config.horizon
         p = ca.SX.sym("p", self.layout.size)
@@ -276,29 +235,24 @@ class UdmcOcp:
         g: list[ca.SX] = []
         self._g_eq: list[bool] = []
         cost = 0
-        terms_total = [0] * len(TERMS)
+        totals = [0] * len(self.terms)
         for k in range(n):
             # Stage k: the dynamics gap (the carried input included), then the input rate.
-            nxt = ca.vertcat(step_casadi(xs[k][:NX], us[k], self.vehicle, c.dt), us[k])
+            nxt = ca.vertcat(step_casadi(xs[k][:NX], us[k], self.vehicle, self.dt), us[k])
             g.append(xs[k + 1] - nxt)
             self._g_eq += [True] * NXA
             du = us[k] - xs[k][NX:]
             g.append(du)
             self._g_eq += [False] * NU
-            x1, ref = xs[k + 1][:NX], P["ref"][k, :]
-            ex, ey = x1[0] - ref[0], x1[1] - ref[1]
-            cr, sr = ca.cos(ref[2]), ca.sin(ref[2])
-            e_lon, e_lat = cr * ex + sr * ey, -sr * ex + cr * ey
-            wk = c.q_terminal if k == n - 1 else 1.0
-            cost += wk * (c.q_lon * e_lon**2 + c.q_lat * e_lat**2
-                          + c.q_yaw * (x1[2] - ref[2]) ** 2 + c.q_v * (x1[3] - ref[3]) ** 2
-                          + c.q_vy * x1[4] ** 2)
-            cost += c.r_a * us[k][0] ** 2 + c.r_delta * us[k][1] ** 2
-            cost += c.rd_a * du[0] ** 2 + c.rd_delta * du[1] ** 2
-            stage = self._stage_terms(x1, k, P)
-            for i, t in enumerate(stage):
-                terms_total[i] += t
-            cost += sum(stage)
+            stage = make_stage(k, n, xs[k + 1][:NX], us[k], du, P, c, self.vehicle, self.rules)
+            values = [term.build(stage) for term in self.terms]
+            for i, v in enumerate(values):
+                totals[i] += v
+            # J of eq. 29: the basic terms one by one, then the field F(P, X) as one sum.
+            for term, v in zip(self.terms, values, strict=True):
+                if not term.is_field:
+                    cost += v
+            cost += sum(v for term, v in zip(self.terms, values, strict=True) if term.is_field)
         self.nw = (n + 1) * NXA + n * NU
         wv, gv = ca.vertcat(*w), ca.vertcat(*g)
         self.ng = gv.shape[0]
@@ -311,7 +265,7 @@ class UdmcOcp:
             retry_opts = self._solver_options(replace(c, solver="ipopt"))
             retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
             self._retry = ca.nlpsol("udmc_retry", "ipopt", nlp, retry_opts)
-        self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*terms_total)])
+        self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*totals)])
         # Index helpers into the stage-ordered decision vector.
         stride = NXA + NU
         self._ix = np.array([[k * stride + i for i in range(NX)] for k in range(n + 1)])
@@ -350,7 +304,7 @@ class UdmcOcp:
         """
         c, pc = self.config, self.config.potentials
         n, k, q, nl = c.horizon, c.max_vehicles, c.max_pedestrians, c.line_slots
-        far = np.asarray(x0[:2], dtype=float) + 1e3
+        far = np.asarray(x0[:2], dtype=float) + _PARKED_M
         veh = np.zeros((k, n * 3))
         veh[:, 0::3], veh[:, 1::3] = far
         ped = np.zeros((q, n * 2))
@@ -358,12 +312,12 @@ class UdmcOcp:
         return {
             "x0": np.asarray(x0, dtype=float), "u_prev": np.zeros(NU),
             "ref": np.tile(np.r_[x0[:3], 0.0], (n, 1)),
-            "line_offset": np.full((n, nl), 100.0), "line_nr": np.zeros((n, nl)),
+            "line_offset": np.full((n, nl), _NO_LINE_M), "line_nr": np.zeros((n, nl)),
             "line_cr": np.zeros((n, nl)),
             "veh": veh, "veh_shape": np.tile([0.0, pc.r_a, pc.r_b, 0.0], (k, 1)),
             "lead": np.tile(far, (n, 1)), "lead_info": np.zeros(3),
             "ped": ped, "ped_shape": np.zeros((q, 2)),
-            "tl": np.array([0.0, *far, 0.0, 1.75, -1.75]),
+            "tl": np.array([0.0, *far, 0.0, _NO_LIGHT_HALF_WIDTH, -_NO_LIGHT_HALF_WIDTH]),
         }
 
     # -- solving ------------------------------------------------------------------------------
@@ -405,10 +359,20 @@ class UdmcOcp:
         return OcpResult(
             u=w[self._iu], x=w[self._ix], success=success, status=status,
             iterations=iters, solve_ms=solve_ms,
-            cost=float(sol["f"]), terms={t: float(v) for t, v in zip(TERMS, terms, strict=True)},
+            cost=float(sol["f"]),
+            terms={t.name: float(v) for t, v in zip(self.terms, terms, strict=True)},
             lam_g=np.asarray(sol["lam_g"]).ravel(),
         )
 
+    def term_values(self, params: np.ndarray, x: np.ndarray, u: np.ndarray,
+                    u_prev: np.ndarray | None = None) -> dict[str, float]:
+        """Each cost term summed over the horizon for the states ``x`` (N+1, 6) and inputs
+        ``u`` (N, 2), by its ``control.cost`` name (what ``OcpResult.terms`` holds)."""
+        w = np.zeros(self.nw)
+        w[self._ix], w[self._iu] = x, u
+        w[self._ia] = np.vstack([np.zeros((1, NU)) if u_prev is None else u_prev[None, :], u])
+        values = np.asarray(self._terms(w, params)).ravel()
+        return {t.name: float(v) for t, v in zip(self.terms, values, strict=True)}
 
     @staticmethod
     def _run(solver: ca.Function, args: dict[str, Any]) -> tuple[dict, bool, str, int]:

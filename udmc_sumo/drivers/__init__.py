@@ -17,15 +17,20 @@ def _sumo(**options: Any) -> Driver:
 
 
 def _udmc(**options: Any) -> Driver:
-    from dataclasses import replace
+    """Options name fields of ``OcpConfig`` (``vehicle_shape``, ``use_ttc``, ``solver``),
+    ``RulesConfig`` (``right_of_way=None``, ...) or ``UdmcConfig`` (``predictor``, ...)."""
+    from dataclasses import fields
 
     from udmc_sumo.control.ocp import OcpConfig
+    from udmc_sumo.control.rules.switches import RulesConfig
     from udmc_sumo.control.udmc import UdmcConfig, UDMCDriver
 
     ocp_keys = {"vehicle_shape", "use_ttc", "solver"}
-    ocp = replace(OcpConfig(), **{k: v for k, v in options.items() if k in ocp_keys})
-    rest = {k: v for k, v in options.items() if k not in ocp_keys}
-    return UDMCDriver(UdmcConfig(ocp=ocp, **rest))
+    rule_keys = {f.name for f in fields(RulesConfig)}
+    ocp = OcpConfig(**{k: v for k, v in options.items() if k in ocp_keys})
+    rules = RulesConfig(**{k: v for k, v in options.items() if k in rule_keys})
+    rest = {k: v for k, v in options.items() if k not in ocp_keys | rule_keys}
+    return UDMCDriver(UdmcConfig(ocp=ocp, rules=rules, **rest))
 
 
 # name -> (factory, one-line description); factories import lazily so that listing is cheap.

@@ -239,3 +239,32 @@ def _live(foe: FoeLane, signals: Mapping[str, str]) -> bool:
         if not tls or not 0 <= index < len(state) or state[index] not in _RED:
             return True
     return False
+
+
+class JunctionYield:
+    """The Driver's side of the rule: the yield points of its path, and how long each vehicle
+    has been standing (``standing_patience_s`` reads it)."""
+
+    def __init__(self, path: ReferencePath, network: RoadNetwork,
+                 config: RightOfWayConfig) -> None:
+        self.config, self.network = config, network
+        self.points = yield_points(path, network, config)
+        self._standing_since: dict[str, float] = {}
+
+    def wait_at(self, time_s: float, vehicles: tuple[Agent, ...], lights: Iterable[TrafficLight],
+                s0: float, v0: float, half_length: float, target_speed: float,
+                stop_margin: float) -> float | None:
+        """Path position of the junction entry the ego must wait at now (``must_yield``), or
+        ``None``; ``time_s`` is the Observation's time [s]."""
+        if not self.points:
+            return None
+        cfg, standing = self.config, self._standing_since
+        for gone in set(standing) - {a.id for a in vehicles if a.speed < cfg.min_speed}:
+            del standing[gone]
+        for a in vehicles:
+            if a.speed < cfg.min_speed:
+                standing.setdefault(a.id, time_s)
+        point = must_yield(self.points, vehicles, lights, self.network, s0, v0, half_length,
+                           target_speed, cfg, stop_margin=stop_margin,
+                           standing_for=lambda i: time_s - standing.get(i, time_s))
+        return None if point is None else point.entry_s

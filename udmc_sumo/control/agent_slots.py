@@ -1,0 +1,113 @@
+"""Surrounding agents into the OCP's fixed slots: the nearest ones, their predicted poses, the
+shapes of their fields, and the leader for F_TTC."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from udmc_sumo.control.potentials.config import PotentialConfig
+from udmc_sumo.control.rules.bumper_ttc import leader_rear
+from udmc_sumo.maps.route import ReferencePath
+from udmc_sumo.observation import Agent
+
+if TYPE_CHECKING:
+    from udmc_sumo.prediction import Prediction, Predictor
+
+REF_VEHICLE_LENGTH, REF_VEHICLE_WIDTH = 4.69, 1.85
+"""The car Table II's ellipse axes r_a, r_b were tuned for [m]; other sizes scale them."""
+LEADER_LANE_MARGIN = 0.3
+"""A leader's centre lies within the lane's half width plus this of the path [m]."""
+LEADER_SAME_WAY_COS = math.cos(math.radians(60))
+"""A leader heads within 60 deg of the path (cosine); crossing or oncoming vehicles are left to
+the vehicle fields, not to F_TTC."""
+
+
+@dataclass(frozen=True)
+class PredictedAgents:
+    """The agents that get a slot, nearest first, with their predictions."""
+
+    vehicles: tuple[Agent, ...]
+    vehicle_prediction: Prediction | None
+    persons: tuple[Agent, ...]
+    person_prediction: Prediction | None
+
+    def means(self) -> dict[str, np.ndarray]:
+        """Agent id -> predicted ``[x, y, yaw]`` rows (``Command.predictions``)."""
+        out: dict[str, np.ndarray] = {}
+        for agents, pred in ((self.vehicles, self.vehicle_prediction),
+                             (self.persons, self.person_prediction)):
+            for i, a in enumerate(agents):
+                out[a.id] = pred.mean[i]  # type: ignore[union-attr]
+        return out
+
+
+def nearest(agents: Iterable[Agent], ego: np.ndarray, radius: float, slots: int
+            ) -> tuple[Agent, ...]:
+    """Up to ``slots`` agents within ``radius`` [m] of the ego, nearest first."""
+    d = [(math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]), a) for a in agents]
+    return tuple(a for dist, a in sorted(d, key=lambda t: t[0]) if dist <= radius)[:slots]
+
+
+def predict_agents(vehicles: tuple[Agent, ...], persons: tuple[Agent, ...],
+                   predictors: dict[str, Predictor], dt: float, horizon: int,
+                   with_std: bool) -> PredictedAgents:
+    """Predict ``horizon`` steps of ``dt`` [s] for the chosen vehicles and persons."""
+    def run(agents: tuple[Agent, ...], kind: str) -> Prediction | None:
+        if not agents:
+            return None
+        return predictors[kind].predict(np.stack([a.history for a in agents]), dt=dt,
+                                        horizon=horizon, with_std=with_std)
+
+    return PredictedAgents(vehicles, run(vehicles, "vehicle"), persons, run(persons, "pedestrian"))
+
+
+def leader_index(path: ReferencePath, vehicles: tuple[Agent, ...], s0: float,
+                 leader_range: float) -> int | None:
+    """Index of the nearest vehicle ahead on the path within ``leader_range`` [m], in the ego's
+    lane and moving the same way."""
+    best: tuple[float, int] | None = None
+    for i, a in enumerate(vehicles):
+        s, d = path.project(a.pose[:2], s_hint=s0, window=leader_range)
+        if not 0.0 < s - s0 <= leader_range:
+            continue
+        if abs(d) > 0.5 * path.lane_at(s).width + LEADER_LANE_MARGIN:
+            continue
+        if math.cos(a.pose[2] - float(path.heading(s))) < LEADER_SAME_WAY_COS:
+            continue
+        if best is None or s < best[0]:
+            best = (s, i)
+    return None if best is None else best[1]
+
+
+def fill_agent_slots(values: dict[str, np.ndarray], agents: PredictedAgents,
+                     leader: Callable[[tuple[Agent, ...]], int | None],
+                     potentials: PotentialConfig, uncertainty_aware: bool,
+                     bumper_ttc: bool) -> None:
+    """Write the vehicle, leader and pedestrian blocks of the OCP's parameter ``values``.
+
+    ``leader`` picks the leader among the vehicles; with ``bumper_ttc`` its rear bumper, else
+    its centre, is the TTC field's point.
+    """
+    pred = agents.vehicle_prediction
+    if pred is not None:
+        for i, a in enumerate(agents.vehicles):
+            values["veh"][i] = pred.mean[i].ravel()
+            infl = float(np.max(pred.std[i, :, :2])) if uncertainty_aware else 0.0
+            values["veh_shape"][i] = (1.0, potentials.r_a * a.length / REF_VEHICLE_LENGTH,
+                                      potentials.r_b * a.width / REF_VEHICLE_WIDTH, infl)
+        lead = leader(agents.vehicles)
+        if lead is not None:
+            m, car = pred.mean[lead], agents.vehicles[lead]
+            values["lead"] = leader_rear(m, car.length) if bumper_ttc else m[:, :2]
+            values["lead_info"] = np.array([1.0, *car.velocity])
+    pred = agents.person_prediction
+    if pred is not None:
+        for i, _ in enumerate(agents.persons):
+            values["ped"][i] = pred.mean[i, :, :2].ravel()
+            infl = float(np.max(pred.std[i, :, :2])) if uncertainty_aware else 0.0
+            values["ped_shape"][i] = (1.0, infl)

@@ -1,0 +1,49 @@
+"""The lane lines of every horizon step (real markings and the VPF's virtual lines), computed at
+a few steps and interpolated between them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.route import LaneLines, ReferencePath, lane_lines
+
+
+def horizon_lane_lines(path: ReferencePath, network: RoadNetwork, s_steps: np.ndarray,
+                       slots: int) -> LaneLines:
+    """Lane lines at the path positions ``s_steps`` [m], computed at the horizon's first,
+    middle and last point and where the path moves onto another lane.
+
+    Lines change slowly along one lane, so in between offsets are interpolated (a third of
+    the cost of all ten points); across a change of lane they may jump, so a point takes the
+    lines of the nearest sample on its own lane.
+    """
+    n = len(s_steps)
+    idx = {0, n // 2, n - 1}
+    if not path.on_one_lane(float(s_steps[0]), float(s_steps[-1])):
+        lanes = [path.road_lane_at(float(s)) for s in s_steps]
+        for k in range(1, n):
+            if lanes[k] is not lanes[k - 1]:
+                idx |= {k - 1, k}
+    idx_arr = np.array(sorted(idx))
+    few = lane_lines(path, network, s_steps[idx_arr], slots=slots)
+    if len(idx_arr) == n:
+        return few
+    offset = np.empty((n, few.offset.shape[1]))
+    pick = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        j = int(np.searchsorted(idx_arr, k))
+        if idx_arr[j] == k:
+            offset[k], pick[k] = few.offset[j], j
+            continue
+        # Samples on both sides, on this lane (a lane's run begins and ends with a sample).
+        a, b = j - 1, j
+        w = (k - idx_arr[a]) / (idx_arr[b] - idx_arr[a])
+        pick[k] = a if w < 0.5 else b
+        if np.array_equal(few.kind[a], few.kind[b]) and few.virtual[a] == few.virtual[b]:
+            offset[k] = (1 - w) * few.offset[a] + w * few.offset[b]
+        else:
+            offset[k] = few.offset[pick[k]]
+    return LaneLines(offset=offset, kind=few.kind[pick], lane_width=few.lane_width[pick],
+                     own_left=few.own_left[pick], own_right=few.own_right[pick],
+                     virtual=few.virtual[pick], turn=few.turn[pick])

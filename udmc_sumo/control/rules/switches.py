@@ -1,0 +1,54 @@
+"""``RulesConfig``: one switch for each rule the paper does not have (``None`` or ``False``
+switches it off; the defaults are the project's driver)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
+from udmc_sumo.control.rules.pedestrian_stop import PedestrianStopConfig
+from udmc_sumo.control.rules.right_of_way import RightOfWayConfig
+from udmc_sumo.control.rules.wheel_nr import WheelNrConfig
+
+_KINDS: dict[str, type] = {
+    "red_light_stop": bool, "pedestrian_stop": PedestrianStopConfig,
+    "right_of_way": RightOfWayConfig, "ignore_followers": bool,
+    "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
+    "curve_speed_cap": bool,
+}
+
+
+@dataclass(frozen=True)
+class RulesConfig:
+    red_light_stop: bool = True
+    """The reference stops before a red light's stop line (``red_light_stop``)."""
+    pedestrian_stop: PedestrianStopConfig | None = field(default_factory=PedestrianStopConfig)
+    """A virtual stop line before pedestrians on the path (``pedestrian_stop``)."""
+    right_of_way: RightOfWayConfig | None = field(default_factory=RightOfWayConfig)
+    """Wait at junctions for the links SUMO's logic gives priority (``right_of_way``)."""
+    ignore_followers: bool = True
+    """No field for vehicles behind the ego in its lane (``followers``)."""
+    overtake_bias: OvertakeBiasConfig | None = field(default_factory=OvertakeBiasConfig)
+    """The TTC field sits to the right of the leader (``overtake_bias``)."""
+    wheel_nr: WheelNrConfig | None = field(default_factory=WheelNrConfig)
+    """Non-crossable lines also repel the wheels (``wheel_nr``)."""
+    bumper_ttc: bool = True
+    """TTC from the ego's front to the leader's rear, not between centres (``bumper_ttc``)."""
+    curve_speed_cap: bool = True
+    """The desired speed is capped by the curvature ahead (``curve_speed_cap``)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value, kind = getattr(self, f.name), _KINDS[f.name]
+            ok = isinstance(value, bool) if kind is bool else (value is None
+                                                                or isinstance(value, kind))
+            if not ok:
+                what = "True or False" if kind is bool else f"a {kind.__name__} or None"
+                raise ValueError(f"RulesConfig.{f.name} must be {what}, got {value!r}")
+
+    @classmethod
+    def paper(cls) -> RulesConfig:
+        """Every rule off: the controller of the paper."""
+        return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
+                   ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
+                   curve_speed_cap=False)
