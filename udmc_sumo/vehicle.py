@@ -15,8 +15,7 @@ from typing import Any
 
 import numpy as np
 
-STATE_NAMES = ("x", "y", "yaw", "vx", "vy", "omega")
-CONTROL_NAMES = ("a", "delta")
+from udmc_sumo.checks import check_positive, check_range
 
 
 @dataclass(frozen=True)
@@ -41,11 +40,12 @@ class VehicleParams:
     """Body width [m]."""
 
     def __post_init__(self) -> None:
-        if self.kf >= 0 or self.kr >= 0:
-            raise ValueError("kf and kr must be negative (the model's sign convention)")
-        for name in ("lf", "lr", "m", "iz", "length", "width"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be positive")
+        for name in ("kf", "kr"):
+            # Negative by the model's sign convention; zero would make no tyre at all.
+            check_range(self, name, high=0.0)
+            if getattr(self, name) == 0:
+                raise ValueError(f"VehicleParams.{name} must be negative, got 0")
+        check_positive(self, ("lf", "lr", "m", "iz", "length", "width"))
 
     @property
     def lk(self) -> float:
