@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from udmc_sumo.control.cost import COST_TERMS, active_terms
 from udmc_sumo.control.ocp import OcpConfig, UdmcOcp
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.vehicle import VehicleParams, step_numpy
@@ -102,3 +103,24 @@ def test_invalid_config_is_refused() -> None:
         OcpConfig(vehicle_shape="square")
     with pytest.raises(ValueError, match="solver"):
         OcpConfig(solver="magic")
+
+
+def test_the_cost_table_is_the_whole_cost(ocp: UdmcOcp) -> None:
+    x0 = np.array([0.0, -2.6, 0.05, 8.0, 0.0, 0.0])  # 0.9 m from the road edge
+    vals = straight_road(ocp, x0, np.zeros(2))
+    vals["veh"][0, 0::3], vals["veh"][0, 1::3] = 20.0, 1.75
+    vals["veh_shape"][0] = (1.0, 2.4, 1.0, 0.0)
+    res = ocp.solve(ocp.layout.pack(vals), np.tile(x0, (N + 1, 1)), np.zeros((N, 2)), 11.0)
+    assert list(res.terms) == [t.name for t in active_terms(ocp.config)]
+    assert sum(res.terms.values()) == pytest.approx(res.cost, rel=1e-9)
+    assert res.terms["F_VE"] > 0.0 and res.terms["F_NR"] > 0.0
+    assert ocp.term_values(ocp.layout.pack(vals), res.x, res.u) == pytest.approx(res.terms)
+
+
+def test_cost_terms_follow_the_structure() -> None:
+    names = [t.name for t in active_terms(OcpConfig(vehicle_shape="double-circle",
+                                                    use_ttc=False))]
+    assert names == ["tracking", "terminal", "input", "input_rate", "F_NR", "F_CR", "F_VC",
+                     "F_PD", "F_TL"]
+    assert {t.name for t in COST_TERMS} >= {"F_VE", "F_VC", "F_TTC"}
+    assert all(t.weights for t in COST_TERMS)
