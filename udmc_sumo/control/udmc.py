@@ -150,7 +150,7 @@ class UDMCDriver:
     # -- one step -----------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
         if self.ocp is None:
-            raise RuntimeError("UDMCDriver.step before reset")
+            raise RuntimeError("UDMCDriver: reset() first")
         t0 = time.perf_counter()
         pose = self._observe(obs)
         agents = self._predict(obs, pose)
@@ -228,7 +228,8 @@ class UDMCDriver:
         """The OCP's parameter blocks: every optional term starts switched off and well posed,
         then the reference, lane lines, agents and stop are filled in."""
         ocp, cfg = self.ocp, self.config
-        assert ocp is not None
+        if ocp is None:
+            raise RuntimeError("UDMCDriver: reset() first")
         n, ego = ocp.config.horizon, obs.ego
         values = ocp.neutral_values(ego)
         stop_s = None if stop is None else stop.s

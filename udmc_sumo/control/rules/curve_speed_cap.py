@@ -3,7 +3,8 @@
 The paper's reference speed is the target speed; the OCP alone slows for a curve, when the
 tracking and lane fields make it, which on the 0.5 s horizon comes late. Capping the desired
 speed with the lateral acceleration ``a_lat_max`` of the speed profile slows the ego before a
-curve or a turn instead of in it.
+curve or a turn instead of in it. The switch acts on the speed the tracking term asks for; the
+speed profile that spaces the reference points keeps its own curve limit.
 """
 
 from __future__ import annotations

@@ -44,6 +44,8 @@ _RED = frozenset("rRu")
 
 @dataclass(frozen=True)
 class RightOfWayConfig:
+    """When the ego waits at a junction for a foe with priority (``UdmcConfig.rules``)."""
+
     gap_s: float = 2.0
     """A foe must arrive this long after the ego has cleared the junction [s]."""
     accel: float = 1.5
