@@ -17,14 +17,13 @@ SIM_MUST_NOT_IMPORT = ("udmc_sumo.metrics", "udmc_sumo.control", "udmc_sumo.expe
                        "udmc_sumo.drivers", "udmc_sumo.prediction")
 """sim/ is the lowest room that runs anything: it knows no room that uses what it produces."""
 
-SIM_MAY_IMPORT_FROM_CONTROL = ("udmc_sumo.control.vehicle_model",)
-"""The ego's plant is the MPC's vehicle model; it leaves control/ for a room both import."""
-
 ONLY_IN = {
     "sumolib": ("maps", "sim"),
     "libsumo": ("maps", "sim"),
     "traci": ("maps", "sim"),
-    "casadi": ("control",),
+    # vehicle.py writes eq. 1 once for CasADi and NumPy; it imports casadi only inside the
+    # CasADi step, which the simulator never calls.
+    "casadi": ("control", "vehicle.py"),
     "sklearn": ("prediction",),
 }
 """Heavy third-party packages and the rooms of the package that may import them."""
@@ -83,8 +82,7 @@ def test_sim_imports_no_higher_room() -> None:
             continue
         wrong = sorted(
             m for m in imported_modules(path)
-            if any(_within(m, p) for p in SIM_MUST_NOT_IMPORT)
-            and not any(_within(m, ok) for ok in SIM_MAY_IMPORT_FROM_CONTROL))
+            if any(_within(m, p) for p in SIM_MUST_NOT_IMPORT))
         if wrong:
             bad[str(path.relative_to(PACKAGE))] = wrong
     assert not bad, f"sim/ imports a higher room: {bad}"
@@ -94,7 +92,7 @@ def test_sim_imports_no_higher_room() -> None:
 def test_heavy_packages_stay_in_their_rooms(package: str) -> None:
     rooms = ONLY_IN[package]
     bad = sorted(str(path.relative_to(PACKAGE)) for path in SOURCES
-                 if _room(path) not in rooms
+                 if _room(path) not in rooms and str(path.relative_to(PACKAGE)) not in rooms
                  and any(_within(m, package) for m in imported_modules(path)))
     assert not bad, f"{package} imported outside {'/, '.join(rooms)}/: {bad}"
 

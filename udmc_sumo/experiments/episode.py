@@ -21,7 +21,6 @@ import numpy as np
 import pandas as pd
 
 from udmc_sumo import __version__
-from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, Driver, DriverContext
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
@@ -34,6 +33,7 @@ from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic
+from udmc_sumo.vehicle import VehicleParams
 
 log = logging.getLogger(__name__)
 
@@ -123,8 +123,8 @@ def run_episode(
             with session.quiet():
                 traffic.start_lights()
             observer = Observer(session, network, route, ego, observer_config)
-            driver.reset(DriverContext(scenario=scenario, network=network, route=route, dt=dt,
-                                       vehicle=vehicle, target_speed=scenario.target_speed,
+            driver.reset(DriverContext(network=network, route=route, dt=dt, vehicle=vehicle,
+                                       target_speed=scenario.target_speed,
                                        seed=seed))
             _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
                          stop_on_collision, progress)
@@ -218,9 +218,9 @@ def _row(obs: Observation, command: Command, ego: Ego, step_ms: float) -> dict[s
             row[key] = d
     for name, value in command.potentials.items():
         row[f"pf_{name}"] = float(value)
-    if command.solver:
-        row["solver_success"] = bool(command.solver.get("success", True))
-        row["solver_iterations"] = int(command.solver.get("iterations", 0))
+    if command.solver is not None:
+        row["solver_success"] = command.solver.success
+        row["solver_iterations"] = command.solver.iterations
     return row
 
 
