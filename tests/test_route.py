@@ -204,14 +204,14 @@ def test_heading_is_continuous_and_follows_the_lane(nets: dict[str, RoadNetwork]
         if lane.is_internal or abs(path.curvature(float(s))) > 1e-3:
             continue
         ls, _ = lane.local_coordinates(path.position(float(s)))
-        err = wrap_angle(path.heading(float(s)) - lane.heading_at(min(max(ls, 0), lane.length)))
+        err = wrap_angle(path.heading_at(float(s)) - lane.heading_at(min(max(ls, 0), lane.length)))
         assert abs(err) < 0.02, (s, lane.id)
         checked += 1
     assert checked > 20
     if name == "ml_acc" and heading == math.pi:
-        assert abs(abs(path.heading(100.0)) - math.pi) < 1e-3
+        assert abs(abs(path.heading_at(100.0)) - math.pi) < 1e-3
     if goal == (410.25, -100.0):
-        assert path.heading(path.end_s) == pytest.approx(-math.pi / 2, abs=1e-3)
+        assert path.heading_at(path.end_s) == pytest.approx(-math.pi / 2, abs=1e-3)
 
 
 def test_waypoint_thinning_drops_near_duplicates_by_spacing_not_origin(
@@ -252,8 +252,6 @@ def test_lane_frame_verbs_match_a_lane(paths: dict[str, ReferencePath]) -> None:
     left = path.position(70.0, 1.5) - path.position(70.0)
     assert left == pytest.approx(1.5 * np.array([-math.sin(h), math.cos(h)]))
     assert path.position(70.0, np.array(0.0)) == pytest.approx(path.position(70.0))
-    assert path.heading_at(s) == pytest.approx(path.heading(s))
-    assert path.local_coordinates(pts[1]) == path.project(pts[1])
     # width_at: the width of the lane the path is on, scalar or per s.
     assert path.width_at(40.0) == path.lane_at(40.0).width
     widths = path.width_at(s)
@@ -269,25 +267,25 @@ def test_projection_with_hint_never_jumps_to_the_other_pass(
     assert u1 - u0 > 20.0
 
     def point(s: float, d: float) -> np.ndarray:
-        h = path.heading(s)
+        h = path.heading_at(s)
         return path.position(s) + d * np.array([-math.sin(h), math.cos(h)])
 
     # Drive the whole path 2 m left of it (towards the other pass at the T, towards the U-turn's
     # centre): with the previous s as hint, s follows the truth everywhere.
     s_hint = 0.0
     for s in np.arange(0.0, path.end_s, 0.5):
-        s_est, d = path.project(point(float(s), 2.0), s_hint=s_hint)
+        s_est, d = path.local_coordinates(point(float(s), 2.0), s_hint=s_hint)
         assert s_est == pytest.approx(s, abs=0.3) and d == pytest.approx(2.0, abs=0.1)
         s_hint = s_est
     # Points 9 m left of the leg before the U-turn are nearer the leg after it (16 m apart):
     # without a hint they project there; with one they stay.
     for s in (u0 - 12.0, u0 - 8.0):
-        assert path.project(point(s, 9.0))[0] > u1
-        assert path.project(point(s, 9.0), s_hint=s - 0.5)[0] == pytest.approx(s, abs=0.3)
+        assert path.local_coordinates(point(s, 9.0))[0] > u1
+        assert path.local_coordinates(point(s, 9.0), s_hint=s - 0.5)[0] == pytest.approx(s, abs=0.3)
     # Inside the U-turn, near its centre.
     s_hint = u0 - 1.0
     for s in np.arange(u0, u1, 0.5):
-        s_est, _ = path.project(point(float(s), 7.0), s_hint=s_hint)
+        s_est, _ = path.local_coordinates(point(float(s), 7.0), s_hint=s_hint)
         assert s_est == pytest.approx(s, abs=0.5)
         s_hint = s_est
 
@@ -470,8 +468,8 @@ def test_paths_leave_the_start_and_reach_the_goal_along_their_lanes(
         paths: dict[str, ReferencePath]) -> None:
     for name, path in paths.items():
         first, last = path.waypoints[0], path.waypoints[-1]
-        assert abs(wrap_angle(path.heading(0.0) - first.heading)) < 1e-3, name
-        assert abs(wrap_angle(path.heading(path.end_s) - last.heading)) < 1e-3, name
+        assert abs(wrap_angle(path.heading_at(0.0) - first.heading)) < 1e-3, name
+        assert abs(wrap_angle(path.heading_at(path.end_s) - last.heading)) < 1e-3, name
 
 
 def test_short_links_are_not_junctions(paths: dict[str, ReferencePath],
@@ -527,13 +525,13 @@ def test_town03_paper_routes(town03: tuple[RoadNetwork, LaneGraph, float], name:
     # Smooth and drivable: no reversal spurs (Town03's road 66 overshoots 53/54), no kinks.
     assert np.max(np.abs(path.sample_curvature)) < 0.3
     assert np.max(_heading_jumps(path)) < 0.1
-    assert path.project(path.position(path.end_s / 2))[0] == pytest.approx(path.end_s / 2,
+    assert path.local_coordinates(path.position(path.end_s / 2))[0] == pytest.approx(path.end_s / 2,
                                                                              abs=0.05)
     lines = lane_lines(path, net, np.linspace(0.0, path.end_s, 40))
     assert (lines.kind[:, :2] > 0).all() and (lines.own_left > lines.own_right).all()
     # The start is along the start lane, also where a lane change begins at once (sig_inter:
     # its next knot is 23 m away, and a free spline end tilted the start by 28 deg).
-    assert abs(wrap_angle(path.heading(0.0) - wps[0].heading)) < 1e-3
+    assert abs(wrap_angle(path.heading_at(0.0) - wps[0].heading)) < 1e-3
 
 
 @pytest.mark.parametrize("name", ["town03_ml_acc", "town03_roundabout", "town03_sig_inter",
@@ -547,7 +545,7 @@ def test_town03_paths_stay_on_the_road(town03: tuple[RoadNetwork, LaneGraph, flo
     path = ReferencePath(graph.astar((sc.ego.start.x, sc.ego.start.y),
                                      (sc.ego.goal.x, sc.ego.goal.y), sc.ego.start_heading))
     s = np.arange(0.0, path.end_s, 0.5)
-    xy, h = path.position(s), path.heading(s)
+    xy, h = path.position(s), path.heading_at(s)
     fwd, left = np.c_[np.cos(h), np.sin(h)], np.c_[-np.sin(h), np.cos(h)]
     off = []
     for lon, lat in ((1.4, 0.9), (1.4, -0.9), (-1.4, 0.9), (-1.4, -0.9)):

@@ -42,7 +42,7 @@ def driver(context: DriverContext, **rules: object) -> UDMCDriver:
 
 def ego_at(d: UDMCDriver, s: float, v: float) -> np.ndarray:
     x, y = d.path.position(s)
-    return np.array([x, y, float(d.path.heading(s)), v, 0.0, 0.0])
+    return np.array([x, y, float(d.path.heading_at(s)), v, 0.0, 0.0])
 
 
 def agent(ident: str, kind: AgentKind, xy: np.ndarray, yaw: float, speed: float,
@@ -59,7 +59,7 @@ def test_red_light_stop_moves_the_reference_stop_to_the_line(context) -> None:
     on, off = driver(context), driver(context, red_light_stop=False)
     s0 = 20.0
     ego = ego_at(on, s0, 8.0)
-    line = np.array([*on.path.position(s0 + 30.0), float(on.path.heading(s0 + 30.0))])
+    line = np.array([*on.path.position(s0 + 30.0), float(on.path.heading_at(s0 + 30.0))])
     red = TrafficLight(tls_id="100", link_index=0, state=LightState.RED, distance=30.0,
                        stop_line=line)
     obs = Observation(step=0, time=0.0, ego=ego, lights=(red,))
@@ -104,7 +104,7 @@ def test_ignore_followers_drops_the_car_behind_in_the_lane(context) -> None:
     s0 = 40.0
     ego = ego_at(on, s0, 8.0)
     behind = agent("f", AgentKind.VEHICLE, on.path.position(s0 - 8.0),
-                   float(on.path.heading(s0 - 8.0)), 8.0)
+                   float(on.path.heading_at(s0 - 8.0)), 8.0)
     obs = Observation(step=0, time=0.0, ego=ego, agents=(behind,))
     assert on._predict(obs, on._observe(obs)).vehicles == ()
     assert [a.id for a in off._predict(obs, off._observe(obs)).vehicles] == ["f"]
@@ -114,7 +114,7 @@ def test_curve_speed_cap_slows_the_reference_in_the_turn(context) -> None:
     on, off = driver(context), driver(context, curve_speed_cap=False)
     entry, exit_s, _ = on.path.junction_spans[0]
     s_steps = np.linspace(entry, exit_s, SMALL_OCP.horizon)
-    yaw = float(on.path.heading(entry))
+    yaw = float(on.path.heading_at(entry))
     capped, free = on._reference(s_steps, yaw, None), off._reference(s_steps, yaw, None)
     assert np.all(capped[:, 3] <= free[:, 3])
     assert capped[:, 3].min() < free[:, 3].min() - 1.0  # the left turn caps it well below

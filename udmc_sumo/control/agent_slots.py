@@ -72,12 +72,12 @@ def leader_index(path: ReferencePath, vehicles: tuple[Agent, ...], s0: float,
     lane and moving the same way."""
     best: tuple[float, int] | None = None
     for i, a in enumerate(vehicles):
-        s, d = path.project(a.pose[:2], s_hint=s0, window=leader_range)
+        s, d = path.local_coordinates(a.pose[:2], s_hint=s0, window=leader_range)
         if not 0.0 < s - s0 <= leader_range:
             continue
         if abs(d) > 0.5 * path.lane_at(s).width + LEADER_LANE_MARGIN:
             continue
-        if math.cos(a.pose[2] - float(path.heading(s))) < LEADER_SAME_WAY_COS:
+        if math.cos(a.pose[2] - float(path.heading_at(s))) < LEADER_SAME_WAY_COS:
             continue
         if best is None or s < best[0]:
             best = (s, i)

@@ -56,7 +56,7 @@ def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: f
         if light.state is LightState.YELLOW and v0**2 > 2 * yellow_decel * light.distance:
             break  # too close to stop comfortably: yellow lets us pass
         tl = np.array([1.0, *light.stop_line, half_width, -half_width])
-        line_s, _ = path.project(light.stop_line[:2], s_hint=s0,
+        line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
                                  window=light.distance + STOP_LINE_WINDOW_M)
         return LightStop(tl=tl, line_s=line_s)
     return None
@@ -66,7 +66,7 @@ def virtual_stop_line(path: ReferencePath, line_s: float) -> np.ndarray:
     """TL field parameters of a virtual stop line across the path at ``line_s`` [m]."""
     x, y = path.position(line_s)
     w = VIRTUAL_LINE_HALF_WIDTH
-    return np.array([1.0, x, y, float(path.heading(line_s)), w, -w])
+    return np.array([1.0, x, y, float(path.heading_at(line_s)), w, -w])
 
 
 def nearest_stop(stops: Iterable[Stop | None]) -> Stop | None:

@@ -181,7 +181,7 @@ class UDMCDriver:
         )
 
     def _observe(self, obs: Observation) -> PathPose:
-        s, r = self.path.project(obs.ego[:2], s_hint=self._s)
+        s, r = self.path.local_coordinates(obs.ego[:2], s_hint=self._s)
         self._s = s
         return PathPose(s=s, r=r, half_width=0.5 * float(self.path.lane_at(s).width))
 
@@ -266,7 +266,7 @@ class UDMCDriver:
         n, hz = len(s_steps), self.config.speed_profile
         ref = np.empty((n, 4))
         ref[:, :2] = self.path.position(s_steps)
-        ref[:, 2] = _unwrap_near(np.asarray(self.path.heading(s_steps)), ego_yaw)
+        ref[:, 2] = _unwrap_near(np.asarray(self.path.heading_at(s_steps)), ego_yaw)
         end = self.path.end_s if stop_s is None else min(stop_s, self.path.end_s)
         limits = [np.full(n, self.context.target_speed)]
         if self.config.rules.curve_speed_cap:

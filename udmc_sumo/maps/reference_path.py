@@ -193,10 +193,6 @@ class ReferencePath:
         h = np.arctan2(d[..., 1], d[..., 0])
         return float(h) if np.ndim(s) == 0 else h
 
-    def heading(self, s: float | np.ndarray) -> Any:
-        """``heading_at``; the name the control code on other branches still calls."""
-        return self.heading_at(s)
-
     def width_at(self, s: float | np.ndarray) -> Any:
         """Width of the lane the path is on at ``s`` (``lane_at``) [m]; float in, float out."""
         if np.ndim(s) == 0:
@@ -241,11 +237,6 @@ class ReferencePath:
         s = float(ss[lo + j] + along[j] * (ss[lo + j + 1] - ss[lo + j]) / seg_len[j])
         r = float(u[j, 0] * v[j, 1] - u[j, 1] * v[j, 0])
         return s, r
-
-    def project(self, xy: Sequence[float] | np.ndarray, s_hint: float | None = None,
-                window: float | None = None) -> tuple[float, float]:
-        """``local_coordinates``; the name the control code on other branches still calls."""
-        return self.local_coordinates(xy, s_hint, window)
 
     def lane_at(self, s: float) -> Lane:
         """The network lane the path runs on at ``s``: of the two waypoints around s, the lane

@@ -55,7 +55,7 @@ def pedestrian_stop(path: ReferencePath, persons: Iterable[Agent], ego_xy: np.nd
             continue
         for t in (0.0, 0.5 * config.lookahead, config.lookahead):
             xy = a.pose[:2] + t * a.velocity
-            sp, dp = path.project(xy, s_hint=s0, window=radius)
+            sp, dp = path.local_coordinates(xy, s_hint=s0, window=radius)
             if abs(dp) < half and sp > s0 and (best is None or sp < best):
                 best = sp
     if best is None:
