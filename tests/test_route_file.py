@@ -121,7 +121,7 @@ def test_last_waypoint_in_a_junction_ends_the_route_before_it(ml_acc: RoadNetwor
 def test_multi_waypoint_route_passes_every_waypoint_in_order(sig_inter: RoadNetwork) -> None:
     # sig_inter: in on the east arm (-1#0 then -1#1, westbound, y = 1.75 / 5.25), left turn at
     # the crossing, out on the north arm (2#1 then 2#0, northbound, x = 1.75 / 5.25); one
-    # waypoint on each of the four edges, one beside a lane, one on a lane-section seam (x = 30).
+    # or two waypoints on each of the four edges, one 0.75 m beside its lane.
     wps = [(120.0, 1.0, WEST), (60.0, 2.5, WEST), (30.0, 1.75, WEST), (1.75, 30.0, NORTH),
            (2.0, 100.0, NORTH)]
     planned = plan_route(sig_inter, spec(sig_inter, *wps))

@@ -1,0 +1,65 @@
+"""Seeded random routes on the built-in networks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.random_routes import draw_routes
+from udmc_sumo.maps.route_file import plan_route
+
+NETWORKS = Path(__file__).resolve().parents[1] / "networks"
+
+
+@pytest.fixture(scope="module")
+def nets(tmp_path_factory: pytest.TempPathFactory) -> dict[str, RoadNetwork]:
+    cache = tmp_path_factory.mktemp("cache")
+    return {name: RoadNetwork.load(convert(NETWORKS / f"{name}.xodr", cache))
+            for name in ("ml_acc", "roundabout", "sig_inter")}
+
+
+def key(routes: list) -> list:
+    return [(r.id, r.route.edges, r.route.start_lane.id, round(r.route.start_s, 9),
+             r.route.goal_lane.id, round(r.route.goal_s, 9)) for r in routes]
+
+
+def test_same_seed_same_routes_other_seed_other_routes(nets: dict[str, RoadNetwork]) -> None:
+    net = nets["sig_inter"]
+    a, b = draw_routes(net, 6, seed=3), draw_routes(net, 6, seed=3)
+    assert key(a) == key(b)
+    assert [r.id for r in a] == [f"random_3_{k}" for k in range(6)]
+    assert key(draw_routes(net, 6, seed=4)) != key(a)
+    # The first routes of a longer draw are the same routes.
+    assert key(draw_routes(net, 8, seed=3))[:6] == key(a)
+
+
+@pytest.mark.parametrize("name", ["ml_acc", "roundabout", "sig_inter"])
+def test_lengths_in_range_on_car_lanes_and_every_route_plannable(
+        nets: dict[str, RoadNetwork], name: str) -> None:
+    net = nets[name]
+    routes = draw_routes(net, 10, seed=0, min_length=150.0, max_length=450.0, town=name)
+    assert len(routes) == 10
+    for r in routes:
+        assert 150.0 <= r.length_m <= 450.0
+        assert r.town == name and r.snap_distances == (0.0, 0.0)
+        for lane in (r.route.start_lane, r.route.goal_lane):
+            assert lane.allows("passenger") and not lane.is_internal
+        # Written as a route file entry and planned again: the same route.
+        again = plan_route(net, r.to_spec(net.net_offset))
+        assert again.route.edges == r.route.edges
+        assert again.length_m == pytest.approx(r.length_m, abs=0.05)
+
+
+def test_no_such_pair_is_a_clear_error(nets: dict[str, RoadNetwork]) -> None:
+    with pytest.raises(ValueError, match=r"found 0 of 2 routes .* 5000 to 6000 m in 40 draws"):
+        draw_routes(nets["ml_acc"], 2, seed=0, min_length=5000.0, max_length=6000.0,
+                    attempts_per_route=20)
+    with pytest.raises(ValueError, match="n >= 1"):
+        draw_routes(nets["ml_acc"], 0, seed=0)
+    with pytest.raises(ValueError, match="min_length <= max_length"):
+        draw_routes(nets["ml_acc"], 1, seed=0, min_length=600.0, max_length=200.0)
+    with pytest.raises(ValueError, match="no lane open to tram"):
+        draw_routes(nets["ml_acc"], 1, seed=0, vclass="tram")

@@ -1,0 +1,82 @@
+"""Seeded random benchmark routes on any network: start and goal on lanes open to cars, a given
+road length apart.
+
+Each draw picks a start and a goal independently: a normal lane open to the vehicle class, with
+probability proportional to its length (so every metre of road is equally likely, and a long
+road is not under-represented against many junction stubs), and a position on it uniformly,
+``END_MARGIN`` inside its ends. The pair is kept when ``RoadNetwork.route`` connects them with a
+driving distance in ``[min_length, max_length]``; else it is drawn again, up to
+``attempts_per_route`` times the routes asked for. The same network and seed give the same
+routes (NumPy's PCG64 generator; lanes taken in id order).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
+from udmc_sumo.maps.route_file import END_MARGIN, PlannedRoute, SnappedWaypoint, plan_through
+
+log = logging.getLogger(__name__)
+
+ATTEMPTS_PER_ROUTE = 200
+"""Default bound on draws per route asked for."""
+
+
+def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200.0,
+                max_length: float = 600.0, vclass: str = "passenger", town: str = "",
+                attempts_per_route: int = ATTEMPTS_PER_ROUTE) -> list[PlannedRoute]:
+    """``n`` routes with driving distance in ``[min_length, max_length]`` [m], seeded.
+
+    Route ids are ``random_<seed>_<k>``; ``town`` is carried into each route. ValueError when the
+    arguments make no sense or when ``attempts_per_route * n`` draws did not find ``n`` routes
+    (the network has no, or too few, pairs of car lanes that far apart and connected).
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"draw_routes needs n >= 1 routes, got {n!r}")
+    if not 0.0 <= min_length <= max_length:
+        raise ValueError(f"draw_routes needs 0 <= min_length <= max_length, got "
+                         f"{min_length!r} and {max_length!r}")
+    if attempts_per_route < 1:
+        raise ValueError(f"draw_routes needs attempts_per_route >= 1, got {attempts_per_route}")
+    lanes = sorted((ln for ln in network.lanes.values()
+                    if not ln.is_internal and ln.allows(vclass) and ln.length > 0.0),
+                   key=lambda ln: ln.id)
+    if not lanes:
+        raise ValueError(f"{network.path.name} has no lane open to {vclass}")
+    lengths = np.array([ln.length for ln in lanes])
+    weights = lengths / lengths.sum()
+    rng = np.random.default_rng(seed)
+    routes: list[PlannedRoute] = []
+    budget = attempts_per_route * n
+    draws = 0
+    while len(routes) < n and draws < budget:
+        draws += 1
+        ends = [_draw_point(lanes, weights, rng, k) for k in range(2)]
+        rid = f"random_{seed}_{len(routes)}"
+        try:
+            planned = plan_through(network, rid, town, ends, vclass)
+        except ValueError:
+            continue  # not connected for vclass: draw again
+        if min_length <= planned.length_m <= max_length:
+            routes.append(planned)
+    if len(routes) < n:
+        raise ValueError(
+            f"{network.path.name}: found {len(routes)} of {n} routes between lanes open to "
+            f"{vclass} with a driving distance of {min_length:g} to {max_length:g} m in {draws} "
+            f"draws (seed {seed}); the network may have no such pairs: try other lengths")
+    log.info("drew %d routes (seed %d) in %d draws, %.0f to %.0f m", n, seed, draws,
+             min(r.length_m for r in routes), max(r.length_m for r in routes))
+    return routes
+
+
+def _draw_point(lanes: list[Lane], weights: np.ndarray, rng: np.random.Generator, index: int
+                ) -> SnappedWaypoint:
+    lane = lanes[int(rng.choice(len(lanes), p=weights))]
+    margin = min(END_MARGIN, 0.5 * lane.length)
+    s = float(rng.uniform(margin, lane.length - margin))
+    x, y = lane.position(s)
+    heading = float(lane.heading_at(s))
+    return SnappedWaypoint(index, (x, y), heading, LaneMatch(lane, s, 0.0, 0.0, 0.0))
