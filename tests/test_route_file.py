@@ -150,7 +150,7 @@ def test_a_route_needs_two_waypoints(ml_acc: RoadNetwork) -> None:
 
 # -- the file ------------------------------------------------------------------------------
 def test_route_file_round_trip_in_carla_frame(tmp_path: Path, ml_acc: RoadNetwork) -> None:
-    routes = [RouteSpec("0", "Town03", (RouteWaypoint(1.5, -2.25, 0.3, 0.0, 0.0, 90.0),
+    routes = [RouteSpec("0", "Town03", (RouteWaypoint(8.914989, -96.977425, 0.3, 0.0, -0.0, 90.0),
                                         RouteWaypoint(10.0, 4.0, yaw=-45.5))),
               RouteSpec("b", "Town05", (RouteWaypoint(0.0, 0.0), RouteWaypoint(3.0, 4.0)))]
     path = tmp_path / "r.xml"
@@ -160,7 +160,8 @@ def test_route_file_round_trip_in_carla_frame(tmp_path: Path, ml_acc: RoadNetwor
     assert read_route_file(path) == routes
     # CARLA is left-handed: y mirrored, yaw clockwise.
     x, y, h = routes[0].waypoints[0].map_pose(ml_acc.net_offset)
-    assert (x, y, h) == pytest.approx((1.5, 2.25, -math.pi / 2))
+    assert (x, y, h) == pytest.approx((8.914989, 96.977425, -math.pi / 2))
+    assert 'x="8.914989" y="-96.977425" z="0.3" pitch="0" roll="0" yaw="90"' in text
     assert routes[1].waypoints[0].map_pose((0.0, 0.0))[2] is None
 
 

@@ -156,12 +156,18 @@ def write_route_file(path: Path | str, routes: Sequence[RouteSpec], comment: str
             attrs = {"x": w.x, "y": w.y, "z": w.z, "pitch": w.pitch, "roll": w.roll}
             if w.yaw is not None:
                 attrs["yaw"] = w.yaw
-            ET.SubElement(r, "waypoint", {k: f"{v:g}" for k, v in attrs.items()})
+            ET.SubElement(r, "waypoint", {k: _number(v) for k, v in attrs.items()})
     ET.indent(root, space="   ")
     body = ET.tostring(root, encoding="unicode")
     note = f"<!-- {comment.replace('--', '- -')} -->\n" if comment else ""
     Path(path).write_text(f'<?xml version="1.0" encoding="UTF-8"?>\n{note}{body}\n',
                           encoding="utf-8")
+
+
+def _number(v: float) -> str:
+    """Shortest text for ``v`` to the micrometre (route files are written by hand too)."""
+    text = f"{v:.6f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
 
 
 # ------------------------------------------------------------------------------------------
