@@ -47,6 +47,7 @@ def test_lengths_in_range_on_car_lanes_and_every_route_plannable(
         assert r.town == name and r.snap_distances == (0.0, 0.0)
         for lane in (r.route.start_lane, r.route.goal_lane):
             assert lane.allows("passenger") and not lane.is_internal
+            assert lane.lane_type == "driving"
         # Written as a route file entry and planned again: the same route.
         again = plan_route(net, r.to_spec(net.net_offset))
         assert again.route.edges == r.route.edges
@@ -61,5 +62,5 @@ def test_no_such_pair_is_a_clear_error(nets: dict[str, RoadNetwork]) -> None:
         draw_routes(nets["ml_acc"], 0, seed=0)
     with pytest.raises(ValueError, match="min_length <= max_length"):
         draw_routes(nets["ml_acc"], 1, seed=0, min_length=600.0, max_length=200.0)
-    with pytest.raises(ValueError, match="no lane open to tram"):
+    with pytest.raises(ValueError, match="no driving lane open to tram"):
         draw_routes(nets["ml_acc"], 1, seed=0, vclass="tram")

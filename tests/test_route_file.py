@@ -10,9 +10,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
 from udmc_sumo.maps.opendrive import convert
 from udmc_sumo.maps.route_file import (
     PlannedRoute,
@@ -76,6 +77,45 @@ def test_point_in_a_junction_snaps_to_the_connection_its_yaw_follows(ml_acc: Roa
     south = snap_waypoint(ml_acc, (x, y), -NORTH, "t")
     assert south.lane.is_internal and south.lane.id in (":100_4_0", ":100_1_0")
     assert abs(south.heading_error) < math.radians(60.0)
+
+
+class _Candidates:
+    """Stands in for a RoadNetwork whose ``locate`` finds the given lanes (nearest first)."""
+
+    path = Path("stub.net.xml")
+
+    def __init__(self, *matches: LaneMatch) -> None:
+        self.matches = list(matches)
+
+    def locate(self, xy: object, heading: object = None, vclass: object = None,
+               max_dist: float = 3.0) -> list[LaneMatch]:
+        return [m for m in self.matches if m.distance <= max_dist]
+
+
+def _lane(lane_id: str, function: str = "normal", lane_type: str = "driving") -> Lane:
+    return Lane(id=lane_id, edge_id=lane_id.rsplit("_", 1)[0], index=0,
+                shape=np.array([[0.0, 0.0], [0.2, 0.0]]), length=0.2, width=3.0,
+                speed_limit=10.0, allowed=frozenset({"passenger"}), function=function,
+                lane_type=lane_type)
+
+
+def test_a_normal_lane_a_metre_farther_beats_the_junction_lanes_at_its_end() -> None:
+    # CARLA towns have lanes of a few decimetres at junctions: beside one, the junction lanes
+    # starting at its end (each turning a different way) are as near as the lane itself.
+    short, turn = _lane("86_0"), _lane(":87_0_0", function="internal", lane_type="")
+    net = _Candidates(LaneMatch(turn, 0.5, -0.7, 0.7, None), LaneMatch(short, 0.1, -1.0, 1.0, None))
+    assert snap_waypoint(net, (0.1, -1.0), 0.0, "t").lane is short  # type: ignore[arg-type]
+    far = _Candidates(LaneMatch(turn, 0.5, -0.7, 0.7, None), LaneMatch(short, 0.1, -1.8, 1.8, None))
+    assert snap_waypoint(far, (0.1, -1.8), 0.0, "t").lane is turn  # type: ignore[arg-type]
+
+
+def test_a_driving_lane_beats_a_nearer_parking_lane() -> None:
+    parking, driving = _lane("5_0", lane_type="parking"), _lane("5_1")
+    net = _Candidates(LaneMatch(parking, 0.1, 0.2, 0.2, None),
+                      LaneMatch(driving, 0.1, 2.8, 2.8, None))
+    assert snap_waypoint(net, (0.1, 0.2), 0.0, "t").lane is driving  # type: ignore[arg-type]
+    alone = _Candidates(LaneMatch(parking, 0.1, 0.2, 0.2, None))
+    assert snap_waypoint(alone, (0.1, 0.2), 0.0, "t").lane is parking  # type: ignore[arg-type]
 
 
 def test_point_with_no_lane_near_is_refused_in_one_line(ml_acc: RoadNetwork) -> None:
@@ -143,9 +183,19 @@ def test_waypoint_behind_the_previous_one_on_its_lane_loops_round(ml_acc: RoadNe
     assert r.length_m > 2 * 100.0 + 2 * 400.0 - 100.0
 
 
+def test_waypoints_in_one_place_get_no_loop_between_them(ml_acc: RoadNetwork) -> None:
+    # The second lands 0.4 m behind the first (as on the seam of a short edge): one place, not a
+    # loop round the T-junction and back.
+    r = plan_route(ml_acc, spec(ml_acc, (100.0, -1.75, EAST), (99.6, -2.0, EAST),
+                                (300.0, -1.75, EAST))).route
+    assert r.edges == ("-1",) and r.length_m == pytest.approx(200.0, abs=0.01)
+
+
 def test_a_route_needs_two_waypoints(ml_acc: RoadNetwork) -> None:
     with pytest.raises(ValueError, match="needs a start and a goal"):
         plan_route(ml_acc, spec(ml_acc, (300.0, -1.75, EAST)))
+    with pytest.raises(ValueError, match=r"^route 0: all its waypoints lie within 1 m"):
+        plan_route(ml_acc, spec(ml_acc, (300.0, -1.75, EAST), (300.5, -1.75, EAST)))
 
 
 # -- the file ------------------------------------------------------------------------------

@@ -38,3 +38,4 @@ def test_paper_routes_snap_within_2_m_and_plan_the_scenarios_routes(town03: Road
         direct = town03.route((sx, sy), (gx, gy), start_heading=sh)
         assert planned.route.edges == direct.edges, spec.id
         assert planned.length_m == pytest.approx(direct.length_m, abs=2.0), spec.id
+

@@ -1,7 +1,8 @@
 """Seeded random benchmark routes on any network: start and goal on lanes open to cars, a given
 road length apart.
 
-Each draw picks a start and a goal independently: a normal lane open to the vehicle class, with
+Each draw picks a start and a goal independently: a normal driving lane (OpenDRIVE type
+``driving``, or untyped; not a parking lane) open to the vehicle class, with
 probability proportional to its length (so every metre of road is equally likely, and a long
 road is not under-represented against many junction stubs), and a position on it uniformly,
 ``END_MARGIN`` inside its ends. The pair is kept when ``RoadNetwork.route`` connects them with a
@@ -17,7 +18,13 @@ import logging
 import numpy as np
 
 from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
-from udmc_sumo.maps.route_file import END_MARGIN, PlannedRoute, SnappedWaypoint, plan_through
+from udmc_sumo.maps.route_file import (
+    DRIVING_LANE_TYPES,
+    END_MARGIN,
+    PlannedRoute,
+    SnappedWaypoint,
+    plan_through,
+)
 
 log = logging.getLogger(__name__)
 
@@ -42,10 +49,11 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
     if attempts_per_route < 1:
         raise ValueError(f"draw_routes needs attempts_per_route >= 1, got {attempts_per_route}")
     lanes = sorted((ln for ln in network.lanes.values()
-                    if not ln.is_internal and ln.allows(vclass) and ln.length > 0.0),
+                    if not ln.is_internal and ln.allows(vclass) and ln.length > 0.0
+                    and ln.lane_type in DRIVING_LANE_TYPES),
                    key=lambda ln: ln.id)
     if not lanes:
-        raise ValueError(f"{network.path.name} has no lane open to {vclass}")
+        raise ValueError(f"{network.path.name} has no driving lane open to {vclass}")
     lengths = np.array([ln.length for ln in lanes])
     weights = lengths / lengths.sum()
     rng = np.random.default_rng(seed)

@@ -9,10 +9,12 @@ several metres off the lane centre and sometimes inside junctions.
 Snapping does what CARLA's ``Map.get_waypoint`` does for the leaderboard (the nearest lane of
 the driving type), with one preference added: a lane whose heading agrees with the waypoint's
 yaw (within 90 deg) is taken before a nearer one pointing the other way, so a waypoint beside
-the centre line of a two-way road lands in its own direction. Among agreeing lanes the best
-``LaneMatch.score`` wins (distance plus 2 m per radian of heading error), which in a junction
-picks the connection the yaw follows. No lane open to cars within ``SNAP_RADIUS`` refuses the
-waypoint.
+the centre line of a two-way road lands in its own direction. Among agreeing lanes driving
+lanes come first (not parking lanes, where the network has OpenDRIVE lane types), then the best
+``LaneMatch.score`` wins (distance plus 2 m per radian of heading error), plus
+``JUNCTION_LANE_PENALTY`` on junction lanes: inside a junction this picks the connection the yaw
+follows, at its edge the lane leading in or out. No lane open to cars within
+``SNAP_RADIUS`` refuses the waypoint.
 
 Planning joins ``RoadNetwork.route`` legs between consecutive waypoints. Each waypoint is first
 put on a normal lane, where a route can begin and end: on its own lane, kept ``END_MARGIN`` from
@@ -20,6 +22,8 @@ the lane's ends (so a point on the seam of two lanes belongs to one leg end only
 a junction lane is put at the start of the lane that junction lane leads onto (the turn it
 asks for is then the exit it forces), except the last, which is put at the end of the lane
 leading into it (SUMO routes cannot end inside a junction; ``RoadNetwork.route`` does the same).
+Consecutive waypoints that end up within ``_SAME_PLACE`` (1 m) of each other get no leg: CARLA
+towns have edges of a few decimetres, where two waypoints can land a hair apart in either order.
 """
 
 from __future__ import annotations
@@ -40,12 +44,22 @@ log = logging.getLogger(__name__)
 SNAP_RADIUS = 15.0
 """A waypoint farther than this from every lane open to the vehicle class is refused [m]."""
 
+DRIVING_LANE_TYPES = frozenset({"driving", ""})
+"""OpenDRIVE lane types of lanes for driving along ('' where the network has no types, and on
+junction lanes)."""
+
+JUNCTION_LANE_PENALTY = 1.0
+"""[m] added to a junction lane's match score: a normal lane at most this much farther wins."""
+
 END_MARGIN = 1.0
 """Leg ends stay this far inside their lane's ends (at most half the lane) [m]."""
 
 _LEG_RADIUS = 0.5
 """Search radius of the legs' ``RoadNetwork.route`` calls [m]: the leg ends lie on their lane's
 centreline, and the next lane (3 m or more away) must not compete."""
+
+_SAME_PLACE = 1.0
+"""Leg ends closer than this are one place: no leg between them [m]."""
 
 _SEAM = 0.3
 """Where a junction lane ends, the next lane's start lies within this [m]."""
@@ -202,24 +216,35 @@ def snap_waypoint(network: RoadNetwork, xy: Sequence[float], heading: float | No
     """The lane a waypoint lies on (see the module docstring); ValueError, one line starting
     with ``label`` (e.g. "route 3 waypoint 5"), when no lane open to ``vclass`` is within
     ``max_dist`` [m]."""
-    if heading is not None:
-        agreeing = network.locate(xy, heading=heading, vclass=vclass, max_dist=max_dist,
-                                  max_heading_error=math.pi / 2)
-        if agreeing:
-            return agreeing[0]
-    nearest = network.locate(xy, heading=None, vclass=vclass, max_dist=max_dist)
-    if not nearest:
+    near = network.locate(xy, heading=None, vclass=vclass, max_dist=max_dist)
+    if not near:
         raise ValueError(f"{label} at map ({xy[0]:.2f}, {xy[1]:.2f}) is not within "
                          f"{max_dist:g} m of a lane open to {vclass} in {network.path.name}")
-    best = nearest[0]
     if heading is not None:
-        lane_h = best.lane.heading_at(min(max(best.s, 0.0), best.lane.length))
-        err = wrap_angle(heading - lane_h)
+        near = [LaneMatch(m.lane, m.s, m.r, m.distance,
+                          wrap_angle(heading - m.lane.heading_at(min(max(m.s, 0.0),
+                                                                     m.lane.length))))
+                for m in near]
+    best = min(near, key=_rank)
+    if best.heading_error is not None and abs(best.heading_error) > math.pi / 2:
         log.warning("%s: no lane within %g m runs its way (yaw off by > 90 deg); took the "
                     "nearest, %s at %.2f m, %.0f deg off", label, max_dist, best.lane.id,
-                    best.distance, math.degrees(err))
-        best = LaneMatch(best.lane, best.s, best.r, best.distance, err)
+                    best.distance, math.degrees(best.heading_error))
     return best
+
+
+def _rank(m: LaneMatch) -> tuple[bool, bool, float]:
+    """Sort key of a snapping candidate, best lowest: heading within 90 deg of the waypoint's,
+    then a driving lane (CARLA's ``get_waypoint`` looks for ``LaneType.Driving``: parking lanes
+    that cars may use come after), then ``score`` plus ``JUNCTION_LANE_PENALTY`` on junction
+    lanes. The junction lanes that start where a lane ends overlap it and each other there and
+    lead off in every direction the junction has; CARLA towns have lanes of a few decimetres at
+    junctions, beside which a waypoint with a metre of offset is as near to a junction lane as
+    to its own."""
+    against = m.heading_error is not None and abs(m.heading_error) > math.pi / 2
+    driving = m.lane.lane_type in DRIVING_LANE_TYPES
+    return against, not driving, m.score + (JUNCTION_LANE_PENALTY if m.lane.is_internal
+                                            else 0.0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -283,14 +308,24 @@ def plan_through(network: RoadNetwork, route_id: str, town: str,
     ends = [_leg_end(network, w, k == len(snaps) - 1, route_id, vclass)
             for k, w in enumerate(snaps)]
     legs: list[Route] = []
-    for k in range(len(ends) - 1):
-        (p, h), (q, _) = ends[k], ends[k + 1]
+    k = 0  # waypoint the next leg starts from
+    for j in range(1, len(ends)):
+        (p, h), (q, _) = ends[k], ends[j]
+        if math.dist(p, q) < _SAME_PLACE:
+            # Two waypoints in one place (on the seam of a short edge, say): a leg between them
+            # would be a loop when the second lands a hair behind the first.
+            log.debug("route %s: waypoint %d is where waypoint %d is; no leg", route_id, j, k)
+            continue
         try:
             leg = network.route(p, q, start_heading=h, vclass=vclass, search_radius=_LEG_RADIUS)
         except ValueError as exc:
-            raise ValueError(f"route {route_id}: no way from waypoint {k} to waypoint {k + 1}: "
+            raise ValueError(f"route {route_id}: no way from waypoint {k} to waypoint {j}: "
                              f"{exc}") from exc
         legs.append(leg)
+        k = j
+    if not legs:
+        raise ValueError(f"route {route_id}: all its waypoints lie within {_SAME_PLACE:g} m of "
+                         f"one place; a route needs a start and a goal")
     edges: list[str] = list(legs[0].edges)
     for leg in legs[1:]:
         # A leg begins where the previous one ended, on the same edge (END_MARGIN keeps both
