@@ -7,14 +7,17 @@ degrees clockwise seen from above). Waypoints are sparse (one every junction or 
 several metres off the lane centre and sometimes inside junctions.
 
 Snapping does what CARLA's ``Map.get_waypoint`` does for the leaderboard (the nearest lane of
-the driving type), with one preference added: a lane whose heading agrees with the waypoint's
-yaw (within 90 deg) is taken before a nearer one pointing the other way, so a waypoint beside
-the centre line of a two-way road lands in its own direction. Among agreeing lanes driving
-lanes come first (not parking lanes, where the network has OpenDRIVE lane types), then the best
-``LaneMatch.score`` wins (distance plus 2 m per radian of heading error), plus
-``JUNCTION_LANE_PENALTY`` on junction lanes: inside a junction this picks the connection the yaw
-follows, at its edge the lane leading in or out. No lane open to cars within
-``SNAP_RADIUS`` refuses the waypoint.
+the driving type) among the lanes open to cars, ranked in this order:
+
+1. heading within 90 deg of the waypoint's yaw (added: a waypoint beside the centre line of a
+   two-way road lands in its own direction; with no such lane in reach, the nearest, logged);
+2. a driving lane (OpenDRIVE type ``driving``, or untyped) before others cars may use, such as
+   parking lanes, as ``get_waypoint``'s ``LaneType.Driving``;
+3. the best ``LaneMatch.score`` (distance plus 2 m per radian of heading error), plus
+   ``JUNCTION_LANE_PENALTY`` on junction lanes: inside a junction this picks the connection the
+   yaw follows, at its edge the lane leading in or out.
+
+No lane open to cars within ``SNAP_RADIUS`` refuses the waypoint.
 
 Planning joins ``RoadNetwork.route`` legs between consecutive waypoints. Each waypoint is first
 put on a normal lane, where a route can begin and end: on its own lane, kept ``END_MARGIN`` from
