@@ -13,6 +13,7 @@ from udmc_sumo.metrics.leaderboard import (
     error_route,
     infraction_penalty,
     merge_repeated_collisions,
+    off_route_stretches,
     route_completion,
     score_route,
     summarize,
@@ -59,6 +60,23 @@ def test_off_route_distance_is_taken_off_the_completion() -> None:
                     [inf(K.OFF_ROUTE, distance_m=8.0), inf(K.OFF_ROUTE, 9.0, distance_m=12.0)])
     assert s.route_completion == pytest.approx(90.0)
     assert s.infraction_penalty == 1.0
+
+
+def test_off_route_stretches_measure_the_distance_driven_off_the_route() -> None:
+    t = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    xy = [(0.0, 0.0), (10.0, 0.0), (20.0, 0.0), (30.0, 0.0), (40.0, 0.0), (50.0, 0.0),
+          (53.0, 4.0)]
+    on = [True, False, False, True, True, False, False]
+    a, b = off_route_stretches(t, xy, on)
+    assert (a.kind, a.t, a.x, a.distance_m) == (K.OFF_ROUTE, 1.0, 10.0, 20.0)
+    assert (b.t, b.x, b.distance_m) == (5.0, 50.0, pytest.approx(15.0))
+    assert off_route_stretches(t, xy, [True] * 7) == []
+    first = off_route_stretches(t[:2], xy[:2], [False, True])
+    assert len(first) == 1 and first[0].distance_m == 0.0  # off at the first step only
+    s = score_route("r", 350.0, 350.0, EndReason.GOAL, [a, b])
+    assert s.route_completion == pytest.approx(90.0)
+    with pytest.raises(ValueError, match="as many"):
+        off_route_stretches(t, xy, on[:-1])
 
 
 def test_driving_score_is_completion_times_penalty() -> None:

@@ -225,6 +225,26 @@ def test_planned_route_writes_back_as_a_route_file(tmp_path: Path, ml_acc: RoadN
     assert max(again.snap_distances) < 0.01  # written on the lanes' centrelines
 
 
+def test_reads_the_leaderboard_layout_and_skips_other_elements(tmp_path: Path) -> None:
+    # The leaderboard's own files list the attributes alphabetically, one route after another;
+    # elements other than waypoints (weather, scenarios of later versions) are not routes.
+    path = tmp_path / "lb.xml"
+    path.write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<routes>\n'
+        '  <route id="16" town="Town05">\n'
+        '    <weather cloudiness="5.0" precipitation="0.0"/>\n'
+        '    <waypoint pitch="360.0" roll="0.0" x="-188.5" y="-89.7" yaw="-89.9" z="0.0"/>\n'
+        '    <waypoint pitch="0.0" roll="0.0" x="-140.2" y="-45.1" yaw="0.3" z="1.5"/>\n'
+        '  </route>\n  <route id="17" town="Town05">\n'
+        '    <waypoint pitch="0.0" roll="0.0" x="1.0" y="2.0" yaw="180.0" z="0.0"/>\n'
+        '    <waypoint pitch="0.0" roll="0.0" x="3.0" y="4.0" yaw="180.0" z="0.0"/>\n'
+        '  </route>\n</routes>\n')
+    routes = read_route_file(path)
+    assert [(r.id, r.town, len(r.waypoints)) for r in routes] == [("16", "Town05", 2),
+                                                                    ("17", "Town05", 2)]
+    assert routes[0].waypoints[1] == RouteWaypoint(-140.2, -45.1, 1.5, 0.0, 0.0, 0.3)
+
+
 @pytest.mark.parametrize(("text", "message"), [
     ("<routes><route", "not an XML route file"),
     ("<scenarios/>", "expected a <routes> root"),

@@ -142,6 +142,39 @@ def merge_repeated_collisions(infractions: Sequence[Infraction], window_s: float
     return out
 
 
+def off_route_stretches(t: Sequence[float], xy: Sequence[Sequence[float]],
+                        on_route: Sequence[bool]) -> list[Infraction]:
+    """One ``OFF_ROUTE`` infraction per stretch of consecutive steps off the route's lanes, its
+    ``distance_m`` the path length driven in it [m] (the step into the stretch counts, the
+    step back out does not), at the time [s] and place [m] it began. Leaderboard 1.0's
+    ``OutsideRouteLanesTest`` sums the same distance (off the road, or on a lane the route
+    does not use) and takes it off RC as a share of the route."""
+    if not len(t) == len(xy) == len(on_route):
+        raise ValueError(f"off_route_stretches needs as many times, points and flags, got "
+                         f"{len(t)}, {len(xy)} and {len(on_route)}")
+    out: list[Infraction] = []
+    start: int | None = None
+    dist = 0.0
+    for k in range(len(t)):
+        if not on_route[k]:
+            if start is None:
+                start, dist = k, 0.0
+            if k > 0:
+                dist += math.dist(xy[k - 1], xy[k])
+        elif start is not None:
+            out.append(_stretch(t, xy, start, dist))
+            start = None
+    if start is not None:
+        out.append(_stretch(t, xy, start, dist))
+    return out
+
+
+def _stretch(t: Sequence[float], xy: Sequence[Sequence[float]], k: int, dist: float
+             ) -> Infraction:
+    return Infraction(InfractionKind.OFF_ROUTE, float(t[k]), float(xy[k][0]), float(xy[k][1]),
+                      distance_m=dist, detail=f"{dist:.1f} m outside the route's lanes")
+
+
 # ------------------------------------------------------------------------------------------
 # One route
 # ------------------------------------------------------------------------------------------
