@@ -122,6 +122,12 @@ def test_end_checker_goal_deviation_and_time_limit() -> None:
     assert checker.check(10.0, 50.0, 29.9) is None
     assert checker.check(10.05, 50.5, 30.1) is EndReason.ROUTE_DEVIATION
     assert RouteEndChecker(100.0).check(0.0, 99.6, 0.0) is EndReason.GOAL
+    # Past 99 % of the route and within 10 m of its end (RouteCompletionTest).
+    assert RouteEndChecker(100.0).check(0.0, 98.9, 0.0) is None
+    assert RouteEndChecker(100.0).check(0.0, 99.0, 9.9) is EndReason.GOAL
+    assert RouteEndChecker(100.0).check(0.0, 99.0, 10.0) is None  # 10.05 m from the end
+    assert RouteEndChecker(2000.0).check(0.0, 1985.0, 0.0) is None  # 99.25 % but 15 m short
+    assert RouteEndChecker(2000.0).check(0.0, 1991.0, 0.0) is EndReason.GOAL
     slow = RouteEndChecker(100.0)
     for k in range(86):  # 1 m/s: 85 m in the 85 s allowed
         assert slow.check(float(k), float(k), 0.0) is None
@@ -142,11 +148,21 @@ def test_end_checker_blocked_after_180_s_without_progress() -> None:
     assert moving.check(280.0, 11.0, 0.0) is EndReason.BLOCKED
 
 
+def test_end_checker_creeping_is_progress() -> None:
+    checker = RouteEndChecker(length_m=1000.0)
+    # 0.2 m/s in 0.05 s steps: 1 cm a step, never 0.5 m at once, 40 m in 200 s.
+    for k in range(4001):
+        assert checker.check(0.05 * k, 0.01 * k, 0.0) is None
+    assert checker.best_progress_m == pytest.approx(40.0)
+
+
 def test_end_conditions_are_validated() -> None:
     with pytest.raises(ValueError, match=r"EndConditions\.blocked_s"):
         EndConditions(blocked_s=0.0)
     with pytest.raises(ValueError, match=r"RouteEndChecker\.length_m"):
         RouteEndChecker(length_m=0.0)
+    with pytest.raises(ValueError, match=r"EndConditions\.goal_share"):
+        EndConditions(goal_share=1.5)
 
 
 def test_summary_averages_and_errors_count_as_zero() -> None:

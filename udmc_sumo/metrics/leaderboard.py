@@ -22,7 +22,8 @@ What is followed, and where it comes from:
   ``offroad_max``), or it runs past the route's *time limit* ``0.8 s/m x length + 5 s`` (1.0's
   ``route_scenario.py``: ``SECONDS_GIVEN_PER_METERS = 0.8``, ``INITIAL_SECONDS_DELAY = 5 s``;
   the docs give the 0.8 s/m factor: 4.5 km/h on average, generous for lights and queues, plus a
-  few seconds to get going).
+  few seconds to get going). The *goal* is reached past 99 % of the route within 10 m of its
+  end (1.0's ``RouteCompletionTest``), so a car that stops a few metres short still completes.
 * **Averages over routes**: DS, RC and IS (the mean IP) over all routes. A route whose run raised
   an exception scores 0 in all three, as the leaderboard's default ``RouteRecord`` does for a
   route that crashed, and is counted in ``n_errors``.
@@ -38,7 +39,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from udmc_sumo.checks import check_positive
+from udmc_sumo.checks import check_positive, check_range
 
 
 class InfractionKind(enum.Enum):
@@ -243,10 +244,15 @@ class EndConditions:
     """Time limit per metre of route [s/m]."""
     initial_delay_s: float = 5.0
     """Time limit added to every route [s]."""
+    goal_share: float = 0.99
+    """The goal needs this share of the route driven (``RouteCompletionTest``: 99 %)."""
+    goal_distance_m: float = 10.0
+    """... and the ego this close to the route's end [m] (its ``DISTANCE_THRESHOLD``)."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("blocked_s", "min_progress_m", "max_deviation_m",
-                              "seconds_per_m"), ("initial_delay_s",))
+                              "seconds_per_m", "goal_distance_m"), ("initial_delay_s",))
+        check_range(self, "goal_share", 0.0, 1.0)
 
     def time_limit(self, length_m: float) -> float:
         """Simulated time allowed for a route of ``length_m`` [m] [s]."""
@@ -258,19 +264,21 @@ class RouteEndChecker:
     """Fed each step's route position and distance from the route, says when the run ends.
 
     Pure: no simulator, only the numbers given; ``check`` returns None while the run goes on.
+    The goal is reached as leaderboard 1.0's ``RouteCompletionTest`` has it: past
+    ``goal_share`` of the route and within ``goal_distance_m`` of its end.
     """
 
     length_m: float
     """Route length [m]."""
     conditions: EndConditions = field(default_factory=EndConditions)
-    goal_tolerance_m: float = 0.5
-    """The goal is reached within this distance of the route's end [m]."""
     best_progress_m: float = field(default=-math.inf, init=False)
     """Farthest route position reached so far [m]."""
-    _last_progress_t: float | None = field(default=None, init=False, repr=False)
+    _mark_m: float = field(default=-math.inf, init=False, repr=False)
+    """Route position when progress was last counted [m]."""
+    _mark_t: float | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        check_positive(self, ("length_m", "goal_tolerance_m"))
+        check_positive(self, ("length_m",))
 
     @property
     def time_limit_s(self) -> float:
@@ -280,14 +288,16 @@ class RouteEndChecker:
         """End reason at time ``t`` [s] with the ego at route position ``progress_m`` [m],
         ``deviation_m`` [m] from the route; the goal wins over the others at the same step."""
         c = self.conditions
-        if self._last_progress_t is None or progress_m >= self.best_progress_m + c.min_progress_m:
-            self._last_progress_t = t
+        if self._mark_t is None or progress_m >= self._mark_m + c.min_progress_m:
+            self._mark_t, self._mark_m = t, progress_m
         self.best_progress_m = max(self.best_progress_m, progress_m)
-        if progress_m >= self.length_m - self.goal_tolerance_m:
+        to_go = max(self.length_m - progress_m, 0.0)
+        if (progress_m >= c.goal_share * self.length_m
+                and math.hypot(to_go, deviation_m) <= c.goal_distance_m):
             return EndReason.GOAL
         if deviation_m > c.max_deviation_m:
             return EndReason.ROUTE_DEVIATION
-        if t - self._last_progress_t >= c.blocked_s:
+        if t - self._mark_t >= c.blocked_s:
             return EndReason.BLOCKED
         if t > self.time_limit_s:
             return EndReason.TIMEOUT
