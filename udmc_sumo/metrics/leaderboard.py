@@ -10,7 +10,8 @@ What is followed, and where it comes from:
 * **Route Completion** (RC) [%]: the share of the route's length driven; 100 once the goal is
   reached. **Off-route driving** has no coefficient: "if an agent drives off-road, that percentage
   of the route will not be considered towards the computation of the route completion score"
-  (leaderboard 1.0 docs), so the distance driven outside the route's lanes is taken off RC. The
+  (leaderboard 1.0 docs), so the distance driven outside the route's lanes (one ``OFF_ROUTE``
+  infraction per stretch, ``off_route_stretches``) is taken off RC. The
   1.0 *code* multiplies IP by (1 - off-route share) instead; DS = RC x IP is the same either way,
   only the split between RC and IS differs, and here it follows the documentation (as issue 11
   asks).
@@ -130,7 +131,7 @@ def route_completion(progress_m: float, length_m: float, reached_goal: bool = Fa
 def merge_repeated_collisions(infractions: Sequence[Infraction], window_s: float = 5.0
                               ) -> list[Infraction]:
     """Drop a collision with the same ``other`` within ``window_s`` [s] of the last one kept
-    for it (the contact goes on, or flickers); other kinds pass unchanged, order kept."""
+    for it (the contact goes on, or flickers); other kinds pass unchanged; in time order."""
     last: dict[tuple[InfractionKind, str], float] = {}
     out = []
     for inf in sorted(infractions, key=lambda i: i.t):
