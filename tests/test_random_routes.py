@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -52,6 +53,18 @@ def test_lengths_in_range_on_car_lanes_and_every_route_plannable(
         again = plan_route(net, r.to_spec(net.net_offset))
         assert again.route.edges == r.route.edges
         assert again.length_m == pytest.approx(r.length_m, abs=0.05)
+
+
+def test_no_turnarounds_unless_asked(nets: dict[str, RoadNetwork]) -> None:
+    # ml_acc is one 400 m road with dead ends: most pairs 200-600 m apart need SUMO's
+    # turnaround at a road end, where the route turns back onto the other direction.
+    net = nets["ml_acc"]
+
+    def turns_back(edges: tuple[str, ...]) -> bool:
+        return any(b == f"-{a}" or a == f"-{b}" for a, b in itertools.pairwise(edges))
+
+    assert not any(turns_back(r.route.edges) for r in draw_routes(net, 10, seed=0))
+    assert any(turns_back(r.route.edges) for r in draw_routes(net, 10, seed=0, turnarounds=True))
 
 
 def test_no_such_pair_is_a_clear_error(nets: dict[str, RoadNetwork]) -> None:

@@ -7,16 +7,21 @@ probability proportional to its length (so every metre of road is equally likely
 road is not under-represented against many junction stubs), and a position on it uniformly,
 ``END_MARGIN`` inside its ends. The pair is kept when ``RoadNetwork.route`` connects them with a
 driving distance in ``[min_length, max_length]``; else it is drawn again, up to
-``attempts_per_route`` times the routes asked for. The same network and seed give the same
-routes (NumPy's PCG64 generator; lanes taken in id order).
+``attempts_per_route`` times the routes asked for. Routes that turn back (a U-turn: SUMO's
+turnaround at a dead end, which netconvert adds at every free road end) are drawn again unless
+``turnarounds`` is set: leaderboard routes never have them. The same network and seed give the
+same routes (NumPy's PCG64 generator; lanes taken in id order).
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
+import math
 
 import numpy as np
 
+from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
 from udmc_sumo.maps.route_file import (
     DRIVING_LANE_TYPES,
@@ -31,10 +36,14 @@ log = logging.getLogger(__name__)
 ATTEMPTS_PER_ROUTE = 200
 """Default bound on draws per route asked for."""
 
+TURN_BACK = math.radians(150.0)
+"""Heading change from one edge of a route to the next that is turning back [rad]."""
+
 
 def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200.0,
                 max_length: float = 600.0, vclass: str = "passenger", town: str = "",
-                attempts_per_route: int = ATTEMPTS_PER_ROUTE) -> list[PlannedRoute]:
+                attempts_per_route: int = ATTEMPTS_PER_ROUTE, turnarounds: bool = False
+                ) -> list[PlannedRoute]:
     """``n`` routes with driving distance in ``[min_length, max_length]`` [m], seeded.
 
     Route ids are ``random_<seed>_<k>``; ``town`` is carried into each route. ValueError when the
@@ -54,6 +63,7 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
                    key=lambda ln: ln.id)
     if not lanes:
         raise ValueError(f"{network.path.name} has no driving lane open to {vclass}")
+    by_edge = {ln.edge_id: ln for ln in reversed(lanes)}  # one lane per edge, for headings
     lengths = np.array([ln.length for ln in lanes])
     weights = lengths / lengths.sum()
     rng = np.random.default_rng(seed)
@@ -68,8 +78,11 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
             planned = plan_through(network, rid, town, ends, vclass)
         except ValueError:
             continue  # not connected for vclass: draw again
-        if min_length <= planned.length_m <= max_length:
-            routes.append(planned)
+        if not min_length <= planned.length_m <= max_length:
+            continue
+        if not turnarounds and _turns_back(network, planned.route.edges, by_edge):
+            continue
+        routes.append(planned)
     if len(routes) < n:
         raise ValueError(
             f"{network.path.name}: found {len(routes)} of {n} routes between lanes open to "
@@ -78,6 +91,24 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
     log.info("drew %d routes (seed %d) in %d draws, %.0f to %.0f m", n, seed, draws,
              min(r.length_m for r in routes), max(r.length_m for r in routes))
     return routes
+
+
+def _turns_back(network: RoadNetwork, edges: tuple[str, ...], by_edge: dict[str, Lane]
+                ) -> bool:
+    """Does the route reverse its heading (by more than ``TURN_BACK``) from an edge to the
+    next?"""
+    for a, b in itertools.pairwise(edges):
+        la = by_edge.get(a) or _any_lane(network, a)
+        lb = by_edge.get(b) or _any_lane(network, b)
+        turn = wrap_angle(float(lb.heading_at(0.0)) - float(la.heading_at(la.length)))
+        if abs(turn) > TURN_BACK:
+            return True
+    return False
+
+
+def _any_lane(network: RoadNetwork, edge_id: str) -> Lane:
+    """A lane of an edge none of whose lanes is a driving lane (routes may pass such edges)."""
+    return next(ln for ln in network.lanes.values() if ln.edge_id == edge_id)
 
 
 def _draw_point(lanes: list[Lane], weights: np.ndarray, rng: np.random.Generator, index: int
