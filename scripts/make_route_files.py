@@ -20,7 +20,7 @@ from pathlib import Path
 
 from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.route_file import RouteSpec, RouteWaypoint, write_route_file
 from udmc_sumo.resources import data_dirs
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from udmc_sumo.angles import wrap_angle
-from udmc_sumo.maps.carla_frame import carla_to_map
+from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 
@@ -46,6 +46,13 @@ def test_heading_points_where_the_carla_yaw_points(yaw: float) -> None:
     ahead = (48.46 + math.cos(math.radians(yaw)), 7.32 + math.sin(math.radians(yaw)))
     x1, y1, _ = carla_to_map(*ahead, yaw, off)
     assert (x1 - x0, y1 - y0) == pytest.approx((math.cos(h), math.sin(h)))
+
+
+@pytest.mark.parametrize("yaw", [-179.0, -87.98, 0.0, 0.025, 45.0, 179.0])
+def test_round_trip(yaw: float) -> None:
+    off = (3.5, -7.25)
+    x, y, h = carla_to_map(48.46, 7.32, yaw, off)
+    assert map_to_carla(x, y, h, off) == pytest.approx((48.46, 7.32, yaw))
 
 
 def test_wrap_angle_range() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.random_routes import draw_routes
 from udmc_sumo.maps.route_file import plan_route
 

@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.lane import Lane, LaneMatch
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.route_file import (
     PlannedRoute,
     RouteSpec,

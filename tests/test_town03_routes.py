@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.opendrive import convert
+from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.route_file import plan_route, read_route_file
 from udmc_sumo.resources import data_dirs
 

@@ -19,3 +19,12 @@ def carla_to_map(x: float, y: float, yaw_deg: float,
     """CARLA ``(x, y, yaw [deg])`` -> map ``(x, y, heading [rad])``, heading in (-pi, pi]."""
     ox, oy = net_offset
     return x + ox, oy - y, wrap_angle(-math.radians(yaw_deg))
+
+
+def map_to_carla(x: float, y: float, heading: float,
+                 net_offset: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float, float]:
+    """Inverse of ``carla_to_map``: yaw in degrees, in (-180, 180] (route files are written in
+    CARLA's frame)."""
+    ox, oy = net_offset
+    yaw = -math.degrees(wrap_angle(heading))
+    return x - ox, oy - y, 180.0 if yaw == -180.0 else yaw + 0.0

@@ -22,7 +22,8 @@ import math
 import numpy as np
 
 from udmc_sumo.angles import wrap_angle
-from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork
+from udmc_sumo.maps.lane import Lane, LaneMatch
+from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.route_file import (
     DRIVING_LANE_TYPES,
     END_MARGIN,

@@ -40,7 +40,9 @@ from pathlib import Path
 
 from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
-from udmc_sumo.maps.network import Lane, LaneMatch, RoadNetwork, Route
+from udmc_sumo.maps.lane import Lane, LaneMatch
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.routing import Route
 
 log = logging.getLogger(__name__)
 
