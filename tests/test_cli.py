@@ -46,7 +46,7 @@ def test_full_run_exits_zero_at_the_goal(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("args", "needle"), [
     (["run", "no_such_scenario"], "unknown scenario 'no_such_scenario'"),
-    (["run", "ml_acc", "--max-time", "-1"], "--max-time must be positive"),
+    (["run", "ml_acc", "--max-time", "-1"], "--max-time: must be positive"),
     (["run", "ml_acc", "--map", "/nonexistent/map.xodr"], "network file not found"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args: list[str], needle: str) -> None:

@@ -1,18 +1,23 @@
 """Command line: ``udmc-sumo scenarios`` and ``udmc-sumo run SCENARIO``.
 
 Argument parsing and reporting only; the work is in ``experiments``. Bad input gives one line on
-stderr and a non-zero exit: 2 for a bad scenario or argument, 1 for a failed run.
+stderr and a non-zero exit: 2 for a bad scenario or argument, 1 for a failed run, 130 / 143 for a
+run ended by SIGINT / SIGTERM (its results written, see ``experiments.signals``).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 from udmc_sumo import __version__
+from udmc_sumo.experiments.signals import Interrupted
 
 log = logging.getLogger("udmc_sumo")
 
@@ -24,13 +29,51 @@ class UsageError(Exception):
     """A bad command-line argument."""
 
 
+def _seed(text: str) -> int:
+    from udmc_sumo.scenario import SEED_MAX
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be in [0, {SEED_MAX}], got {value}")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        # nan compares false with every limit: it would switch the time limit off.
+        raise argparse.ArgumentTypeError(f"must be positive and finite, got {text!r}")
+    return value
+
+
+def _out_dir(text: str) -> Path:
+    if not text.strip():
+        # Path("") is ".": the results would land in the current directory unannounced.
+        raise argparse.ArgumentTypeError("empty folder name")
+    return Path(text)
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse's errors as the tool's other errors: one line, exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"udmc-sumo: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from udmc_sumo.drivers import DRIVERS
 
-    p = argparse.ArgumentParser(prog="udmc-sumo", description="UDMC on the SUMO traffic "
+    p = _OneLineParser(prog="udmc-sumo", description="UDMC on the SUMO traffic "
                                 "simulator: run scenarios with a driver in closed loop.")
     p.add_argument("--version", action="version", version=f"udmc-sumo {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           parser_class=_OneLineParser)
 
     sub.add_parser("scenarios", help="list the built-in scenarios, one per line")
     sub.add_parser("drivers", help="list the available drivers, one per line")
@@ -48,14 +91,14 @@ def _parser() -> argparse.ArgumentParser:
                      help="a built-in scenario name (see 'udmc-sumo scenarios') or a .toml path")
     run.add_argument("--driver", default="sumo", choices=sorted(DRIVERS),
                      help="who drives the ego (default: sumo)")
-    run.add_argument("--seed", type=int, default=None,
+    run.add_argument("--seed", type=_seed, default=None,
                      help="seed of SUMO and the random traffic (default: the scenario's)")
-    run.add_argument("--out", type=Path, default=None, metavar="DIR",
+    run.add_argument("--out", type=_out_dir, default=None, metavar="DIR",
                      help="output folder (default: runs/SCENARIO-DRIVER-sSEED)")
     run.add_argument("--gui", action="store_true", help="watch it in sumo-gui (needs a display)")
     run.add_argument("--map", type=Path, default=None, metavar="PATH",
                      help="use this .xodr/.net.xml instead of the scenario's network file")
-    run.add_argument("--max-time", type=float, default=None, metavar="S",
+    run.add_argument("--max-time", type=_positive_seconds, default=None, metavar="S",
                      help="stop after S simulated seconds (default: the scenario's limit)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     udmc = run.add_argument_group("udmc driver options")
@@ -141,13 +184,13 @@ class _ProgressLine:
 def _cmd_run(args: argparse.Namespace) -> int:
     from udmc_sumo.drivers import make_driver
     from udmc_sumo.experiments.episode import run_episode
+    from udmc_sumo.experiments.run_folder import check_run_folder
     from udmc_sumo.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, network_override=args.map)
-    if args.max_time is not None and args.max_time <= 0:
-        raise UsageError("--max-time must be positive")
     seed = scenario.seed if args.seed is None else args.seed
     out = args.out or Path("runs") / f"{scenario.name}-{args.driver}-s{seed}"
+    check_run_folder(out)
     try:
         driver = make_driver(args.driver, **_driver_options(args))
     except ValueError as exc:
@@ -190,11 +233,47 @@ def _driver_options(args: argparse.Namespace) -> dict[str, object]:
     return opts
 
 
+def _stderr_handler() -> logging.Handler:
+    """Log records to a duplicate of stderr: SUMO's messages are silenced by pointing fd 2 at
+    /dev/null for a while, and the warnings logged meanwhile must still be seen."""
+    try:
+        stream = os.fdopen(os.dup(2), "w", buffering=1, encoding="utf-8", errors="replace")
+    except OSError:  # no stderr to duplicate (closed): log to whatever sys.stderr is
+        return logging.StreamHandler()
+    return logging.StreamHandler(stream)
+
+
+def _interrupted(exc: Interrupted) -> int:
+    result = exc.result
+    if result is not None and result.out_dir is not None:
+        s = result.summary
+        what = (f"at t = {s['sim_time_s']:.2f} s; partial results were written to "
+                f"{result.out_dir}")
+    else:
+        what = "before the run started; no results were written"
+    print(f"udmc-sumo: interrupted by {exc.name} {what}", file=sys.stderr)
+    return exc.exit_code
+
+
 def main(argv: list[str] | None = None) -> int:
+    from udmc_sumo.experiments.signals import catch_interrupts
+
+    with catch_interrupts():
+        try:
+            return _main(argv)
+        except Interrupted as exc:
+            return _interrupted(exc)
+        except KeyboardInterrupt:  # a SIGINT raised by code with its own handler
+            return _interrupted(Interrupted(signal.SIGINT))
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
     logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+                        format="%(levelname)s %(name)s: %(message)s",
+                        handlers=[_stderr_handler()])
+    from udmc_sumo.experiments.run_folder import RunFolderError
     from udmc_sumo.scenario import ScenarioError
 
     try:
@@ -205,14 +284,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "table":
             return _cmd_table(args)
         return _cmd_run(args)
-    except (ScenarioError, UsageError) as exc:
+    except (ScenarioError, UsageError, RunFolderError) as exc:
         if verbose:
             raise
         print(f"udmc-sumo: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("udmc-sumo: interrupted (partial results were written)", file=sys.stderr)
-        return 130
     except Exception as exc:
         if verbose:
             raise

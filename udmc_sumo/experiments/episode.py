@@ -2,7 +2,10 @@
 
 An episode leaves its evidence in ``out_dir``: ``steps.parquet`` (one row per control step),
 ``summary.json`` (one row of results) and ``sumo.log`` (SUMO's own messages). Both files are
-written even when the episode fails part-way, with ``end_reason = "error"``.
+written even when the episode fails part-way (``end_reason = "error"``) or is ended by SIGINT or
+SIGTERM (``end_reason = "interrupted"``, then ``Interrupted`` is raised with the result).
+Everything that can be checked without SUMO (arguments, routes, agent placement, the output
+folder) is checked before SUMO starts.
 """
 
 from __future__ import annotations
@@ -10,7 +13,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,21 +25,35 @@ import pandas as pd
 from udmc_sumo import __version__
 from udmc_sumo.control.vehicle_model import VehicleParams
 from udmc_sumo.driver import Command, Driver, DriverContext
+from udmc_sumo.experiments.run_folder import (
+    STEPS_FILE,
+    SUMMARY_FILE,
+    SUMO_LOG_FILE,
+    check_run_folder,
+    prepare_run_folder,
+    write_parquet_atomic,
+    write_text_atomic,
+)
+from udmc_sumo.experiments.run_warnings import collect_warnings
+from udmc_sumo.experiments.signals import Interrupted, InterruptGuard, catch_interrupts
 from udmc_sumo.maps.network import RoadNetwork, Route
 from udmc_sumo.maps.opendrive import convert
 from udmc_sumo.metrics.episode_metrics import EpisodeMetrics
 from udmc_sumo.observation import AgentKind, Observation
-from udmc_sumo.scenario import Scenario
+from udmc_sumo.scenario import SEED_MAX, Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
 from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
 from udmc_sumo.sim.session import SessionConfig, SumoSession
-from udmc_sumo.sim.traffic import Traffic
+from udmc_sumo.sim.traffic import Traffic, plan_agents
 
 log = logging.getLogger(__name__)
 
 Progress = Callable[[float, float, float], None]
 """progress(sim_time [s], duration limit [s], distance to goal [m])"""
+
+SNAP_WARNING_M = 2.0
+"""[m] a start or goal point this far from the lane it is taken on is worth a warning"""
 
 
 @dataclass
@@ -61,6 +77,8 @@ class _Loop:
     end_reason: str = "running"
     error: str = ""
     metrics: EpisodeMetrics | None = None
+    warnings: list[str] = field(default_factory=list)
+    signal: str = ""
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -71,12 +89,49 @@ def load_network(scenario: Scenario) -> RoadNetwork:
 
 
 def plan_route(scenario: Scenario, network: RoadNetwork) -> Route:
+    """The ego's route, checked the same way for every driver: start and goal apart."""
     ego = scenario.ego
     try:
-        return network.route((ego.start.x, ego.start.y), (ego.goal.x, ego.goal.y),
-                             start_heading=ego.start_heading)
+        route = network.route((ego.start.x, ego.start.y), (ego.goal.x, ego.goal.y),
+                              start_heading=ego.start_heading)
     except ValueError as exc:
         raise scenario.error("ego", str(exc)) from None
+    goal_xy = route.goal_lane.position(route.goal_s, 0.0)
+    apart = min(route.length_m, math.hypot(goal_xy[0] - ego.start.x, goal_xy[1] - ego.start.y))
+    if apart <= scenario.goal_tolerance:
+        raise scenario.error("ego.goal", f"only {apart:.1f} m from the start (route "
+                             f"{route.length_m:.1f} m), within the goal tolerance of "
+                             f"{scenario.goal_tolerance:g} m: nothing to drive")
+    limit = min(route.start_lane.speed_limit, scenario.target_speed)
+    if ego.start_speed > limit + 1e-9:
+        raise scenario.error("ego.start_speed_kmh", f"{ego.start_speed * 3.6:g} km/h is above "
+                             f"{limit * 3.6:.0f} km/h (the start lane's speed limit or the "
+                             "target speed, whichever is lower)")
+    for what, offset in (("start", route.start_offset_m), ("goal", route.goal_offset_m)):
+        if offset > SNAP_WARNING_M:
+            log.warning("ego.%s is %.1f m from the lane it is taken on (%s)", what, offset,
+                        route.start_lane.id if what == "start" else route.goal_lane.id)
+    return route
+
+
+def _check_arguments(scenario: object, driver: object, seed: object,
+                     max_time: object) -> None:
+    """Mistakes of the caller, named at once rather than deep inside the loop."""
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"run_episode: scenario must be a Scenario (from load_scenario), got "
+                        f"{type(scenario).__name__} {scenario!r}")
+    if isinstance(driver, str) or not all(callable(getattr(driver, m, None))
+                                          for m in ("reset", "step")):
+        raise TypeError(f"run_episode: driver must be a Driver (e.g. make_driver({driver!r}) "
+                        f"if that is its name), got {type(driver).__name__}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
+                             or not 0 <= seed <= SEED_MAX):
+        raise ValueError(f"run_episode: seed must be an integer in [0, {SEED_MAX}], got {seed!r}")
+    if max_time is not None and (isinstance(max_time, bool)
+                                 or not isinstance(max_time, int | float)
+                                 or not math.isfinite(max_time) or max_time <= 0):
+        raise ValueError(f"run_episode: max_time must be a positive finite number of seconds, "
+                         f"got {max_time!r}")
 
 
 def run_episode(
@@ -96,51 +151,78 @@ def run_episode(
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
     ``max_time`` cuts the scenario's own duration limit short (smoke tests); ``seed`` defaults to
-    the scenario's.
+    the scenario's. SIGINT and SIGTERM end the episode between two steps: its files are written
+    and ``Interrupted`` (carrying the result) is raised; the previous signal handlers are back
+    when this returns.
     """
+    _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
-    wall0 = time.perf_counter()
-    network = load_network(scenario)
-    scenario = scenario.in_map_frame(network.net_offset)
-    route = plan_route(scenario, network)
-    limit = scenario.duration if max_time is None else min(max_time, scenario.duration)
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
-                           log_file=None if out_dir is None else out_dir / "sumo.log")
-    loop = _Loop(metrics=EpisodeMetrics(network, route, vehicle, dt))
-    goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
-    try:
-        with SumoSession(config) as session:
-            ego = Ego(session, vehicle, driver.ego_mode)
-            ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
-            traffic = Traffic(session, network, scenario, route, seed)
-            with session.quiet():
-                traffic.populate()
-            session.step()
-            ego.on_inserted()
-            with session.quiet():
-                traffic.start_lights()
-            observer = Observer(session, network, route, ego, observer_config)
-            driver.reset(DriverContext(scenario=scenario, network=network, route=route, dt=dt,
-                                       vehicle=vehicle, target_speed=scenario.target_speed,
-                                       seed=seed))
-            _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
-                         stop_on_collision, progress)
-    except BaseException as exc:
-        loop.end_reason = "error"
-        loop.error = f"{type(exc).__name__}: {exc}"
-        _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)
-        raise
-    return _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)
+        check_run_folder(out_dir)
+    wall0 = time.perf_counter()
+    loop = _Loop()
+    with catch_interrupts() as guard, collect_warnings() as warnings:
+        try:
+            network = load_network(scenario)
+            scenario = scenario.in_map_frame(network.net_offset)
+            route = plan_route(scenario, network)
+            agents = plan_agents(scenario, network)
+            if out_dir is not None:
+                prepare_run_folder(out_dir)
+        except Interrupted as exc:
+            raise Interrupted(exc.signum, None) from None  # nothing of this run was written
+        limit = scenario.duration if max_time is None else min(max_time, scenario.duration)
+        config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
+                               log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE)
+        loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
+        loop.warnings = warnings
+        goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
+        try:
+            with SumoSession(config) as session:
+                ego = Ego(session, vehicle, driver.ego_mode)
+                ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
+                traffic = Traffic(session, network, scenario, route, seed, agents)
+                with session.quiet():
+                    traffic.populate()
+                session.step()
+                ego.on_inserted()
+                with session.quiet():
+                    traffic.start_lights()
+                observer = Observer(session, network, route, ego, observer_config)
+                driver.reset(DriverContext(scenario=scenario, network=network, route=route,
+                                           dt=dt, vehicle=vehicle,
+                                           target_speed=scenario.target_speed, seed=seed))
+                with guard.deferred():
+                    _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
+                                 stop_on_collision, progress, guard)
+        except Interrupted:
+            if loop.end_reason == "running":
+                loop.end_reason = "interrupted"
+        except BaseException as exc:
+            loop.end_reason = "error"
+            loop.error = f"{type(exc).__name__}: {exc}"
+            with guard.deferred():
+                _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)
+            raise
+        with guard.deferred():
+            if guard.signum is not None:
+                loop.signal = Interrupted(guard.signum).name
+            result = _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)
+    if guard.signum is not None:
+        raise Interrupted(guard.signum, result)
+    return result
 
 
 def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Driver,
                  scenario: Scenario, loop: _Loop, goal_xy: np.ndarray, limit: float,
-                 stop_on_collision: bool, progress: Progress | None) -> None:
+                 stop_on_collision: bool, progress: Progress | None,
+                 guard: InterruptGuard) -> None:
     api = session.api
     report_every = max(1, round(0.5 / session.config.step_length))
     while True:
+        if guard.requested:
+            loop.end_reason = "interrupted"
+            break
         obs = observer.observe()
         if math.hypot(*(obs.ego[:2] - goal_xy)) <= scenario.goal_tolerance or (
                 0.0 <= obs.distance_to_goal <= scenario.goal_tolerance):
@@ -252,15 +334,15 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         except Exception as exc:  # the evidence must still be written, and an error not masked
             log.exception("metrics summary failed")
             summary["metrics_error"] = f"{type(exc).__name__}: {exc}"
+    if summary.get("solver_failures"):
+        log.warning("%d solver failure(s): the driver fell back to its safe control there",
+                    summary["solver_failures"])
+    summary["warnings"] = list(loop.warnings)
+    if loop.signal:
+        summary["signal"] = loop.signal
     if out_dir is not None:
-        _write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2, default=str))
-        tmp = out_dir / "steps.parquet.tmp"
-        steps.to_parquet(tmp, index=False)
-        os.replace(tmp, out_dir / "steps.parquet")
+        # Steps first: a summary.json on disk means this run's steps are there too.
+        write_parquet_atomic(out_dir / STEPS_FILE, steps)
+        write_text_atomic(out_dir / SUMMARY_FILE,
+                          json.dumps(summary, indent=2, default=str) + "\n")
     return EpisodeResult(summary=summary, steps=steps, out_dir=out_dir)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text + "\n", encoding="utf-8")
-    os.replace(tmp, path)

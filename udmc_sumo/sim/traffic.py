@@ -1,7 +1,9 @@
 """Everything that is not the ego: scripted and random vehicles, pedestrians, light programs.
 
 All randomness comes from one ``numpy.random.Generator`` seeded by the episode, and SUMO itself is
-seeded with the same number, so a scenario plus a seed fully determines an episode.
+seeded with the same number, so a scenario plus a seed fully determines an episode. Where the
+scripted vehicles and pedestrians go is planned on the network alone (``plan_agents``), so a bad
+point is a scenario error before SUMO starts.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 from udmc_sumo.scenario import LightProgram, Scenario
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.maps.network import Lane, RoadNetwork, Route
     from udmc_sumo.sim.session import SumoSession
 
 log = logging.getLogger(__name__)
@@ -36,11 +38,47 @@ class LightPlan:
     """(SUMO state string, duration [s])"""
 
 
+@dataclass(frozen=True)
+class AgentPlans:
+    """Where each scripted agent goes, in the scenario's order."""
+
+    vehicle_routes: tuple[Route, ...]
+    pedestrian_ends: tuple[tuple[tuple[Lane, float], tuple[Lane, float]], ...]
+    """((start lane, position), (goal lane, position)) on sidewalks"""
+
+
+def plan_agents(scenario: Scenario, network: RoadNetwork) -> AgentPlans:
+    """Routes of the scripted vehicles and sidewalk ends of the pedestrians, or a ScenarioError."""
+    routes = []
+    for i, spec in enumerate(scenario.vehicles):
+        try:
+            routes.append(network.route((spec.start.x, spec.start.y), (spec.goal.x, spec.goal.y),
+                                        start_heading=spec.start_heading))
+        except ValueError as exc:
+            raise scenario.error(f"vehicles[{i}]", str(exc)) from None
+    ends = []
+    for i, ped in enumerate(scenario.pedestrians):
+        field = f"pedestrians[{i}]"
+        ends.append((_walk_lane(scenario, network, ped.start.x, ped.start.y, f"{field}.start"),
+                     _walk_lane(scenario, network, ped.goal.x, ped.goal.y, f"{field}.goal")))
+    return AgentPlans(vehicle_routes=tuple(routes), pedestrian_ends=tuple(ends))
+
+
+def _walk_lane(scenario: Scenario, network: RoadNetwork, x: float, y: float,
+               field: str) -> tuple[Lane, float]:
+    matches = [m for m in network.locate((x, y), vclass="pedestrian", max_dist=3.0)
+               if not m.lane.is_internal]
+    if not matches:
+        raise scenario.error(field, f"({x:.1f}, {y:.1f}) is not on a sidewalk")
+    return matches[0].lane, float(min(max(matches[0].s, 0.1), matches[0].lane.length - 0.1))
+
+
 class Traffic:
     def __init__(self, session: SumoSession, network: RoadNetwork, scenario: Scenario,
-                 ego_route: Route, seed: int) -> None:
+                 ego_route: Route, seed: int, agents: AgentPlans | None = None) -> None:
         self.session, self.network, self.scenario = session, network, scenario
         self.ego_route = ego_route
+        self.agents = plan_agents(scenario, network) if agents is None else agents
         traffic_seed = scenario.traffic.seed if scenario.traffic.seed is not None else seed
         self.rng = np.random.default_rng(traffic_seed)
         self.light_plans: list[LightPlan] = []
@@ -64,13 +102,7 @@ class Traffic:
     # -- vehicles ---------------------------------------------------------------------------
     def _scripted_vehicles(self) -> None:
         api = self.session.api
-        for i, spec in enumerate(self.scenario.vehicles):
-            field = f"vehicles[{i}]"
-            try:
-                route = self.network.route((spec.start.x, spec.start.y), (spec.goal.x, spec.goal.y),
-                                           start_heading=spec.start_heading)
-            except ValueError as exc:
-                raise self.scenario.error(field, str(exc)) from None
+        for spec, route in zip(self.scenario.vehicles, self.agents.vehicle_routes, strict=True):
             type_id = f"type_{spec.id}"
             api.vehicletype.copy("DEFAULT_VEHTYPE", type_id)
             api.vehicletype.setSpeedFactor(type_id, 1.0)
@@ -149,10 +181,9 @@ class Traffic:
     # -- pedestrians ------------------------------------------------------------------------
     def _pedestrians(self) -> None:
         api = self.session.api
-        for i, spec in enumerate(self.scenario.pedestrians):
+        for i, (spec, (start, goal)) in enumerate(zip(self.scenario.pedestrians,
+                                                      self.agents.pedestrian_ends, strict=True)):
             field = f"pedestrians[{i}]"
-            start = self._walk_lane(spec.start.x, spec.start.y, f"{field}.start")
-            goal = self._walk_lane(spec.goal.x, spec.goal.y, f"{field}.goal")
             stages = api.simulation.findIntermodalRoute(
                 start[0].edge_id, goal[0].edge_id, departPos=start[1], arrivalPos=goal[1])
             walk = [e for st in stages for e in st.edges]
@@ -160,13 +191,6 @@ class Traffic:
                 raise self.scenario.error(field, "no walking route from start to goal")
             api.person.add(spec.id, start[0].edge_id, start[1], depart=spec.depart)
             api.person.appendWalkingStage(spec.id, walk, goal[1], speed=spec.speed)
-
-    def _walk_lane(self, x: float, y: float, field: str):  # -> tuple[Lane, float]
-        matches = [m for m in self.network.locate((x, y), vclass="pedestrian", max_dist=3.0)
-                   if not m.lane.is_internal]
-        if not matches:
-            raise self.scenario.error(field, f"({x:.1f}, {y:.1f}) is not on a sidewalk")
-        return matches[0].lane, float(min(max(matches[0].s, 0.1), matches[0].lane.length - 0.1))
 
     # -- lights -----------------------------------------------------------------------------
     def _apply_light_program(self, program: LightProgram, tls_id: str,
