@@ -274,6 +274,7 @@ def _main(argv: list[str] | None) -> int:
                         format="%(levelname)s %(name)s: %(message)s",
                         handlers=[_stderr_handler()])
     from udmc_sumo.experiments.run_folder import RunFolderError
+    from udmc_sumo.maps.opendrive import NetconvertError
     from udmc_sumo.scenario import ScenarioError
 
     try:
@@ -284,7 +285,8 @@ def _main(argv: list[str] | None) -> int:
         if args.command == "table":
             return _cmd_table(args)
         return _cmd_run(args)
-    except (ScenarioError, UsageError, RunFolderError) as exc:
+    except (ScenarioError, UsageError, RunFolderError, NetconvertError) as exc:
+        # netconvert refusing the file is a broken network: bad input like a missing one.
         if verbose:
             raise
         print(f"udmc-sumo: error: {exc}", file=sys.stderr)
@@ -292,11 +294,10 @@ def _main(argv: list[str] | None) -> int:
     except Exception as exc:
         if verbose:
             raise
-        from udmc_sumo.maps.opendrive import NetconvertError
         from udmc_sumo.sim.session import SumoStartError
         from udmc_sumo.sumo_install import SumoNotFoundError
 
-        if isinstance(exc, SumoStartError | NetconvertError | SumoNotFoundError):
+        if isinstance(exc, SumoStartError | SumoNotFoundError):
             print(f"udmc-sumo: error: {exc}", file=sys.stderr)  # says what to do already
         else:
             print(f"udmc-sumo: error: {type(exc).__name__}: {exc} (run with -v for details)",
