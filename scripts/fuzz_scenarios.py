@@ -1,9 +1,9 @@
 """Fuzz the scenario loader and `udmc-sumo run` with mutated scenario files (issue 10).
 
 Every file goes through the CLI in this process (``--driver sumo --max-time 0.1``, so valid ones
-run one short episode); prints the counts by mutation class and exit code. A traceback, an exit
-code other than 0/1/2 for a valid file, or anything but exit 2 with one line for an invalid one is
-a failure (listed, exit 1).
+run one short episode); prints the counts by mutation class and outcome. A traceback, a run that
+fails after the file passed the checks (exit 1 with an error line), or anything but exit 2 with
+one line for an invalid file is a failure (listed; the script then exits 1).
 
     python3 scripts/fuzz_scenarios.py [--count 1000] [--seed 0] [--keep DIR]
 """
@@ -162,14 +162,17 @@ def main() -> int:
         code, err = run_one(path, folder / "out")
         lines = err.strip().splitlines()
         errors = [ln for ln in lines if ln.startswith("udmc-sumo: error:")]
-        counts[kind][f"exit {code}"] += 1
+        # exit 1 without an error line: a valid file whose 0.1 s run ended by the time limit
+        outcome = ("bad input (2)" if code == 2 else "run failed (1)" if errors
+                   else f"ran ({code})")
+        counts[kind][outcome] += 1
         bad = (code not in (0, 1, 2) or "Traceback" in err or "TRACEBACK" in err
                or (code == 2 and len(errors) != 1)
-               or (code == 1 and "run with -v" in err))  # an unexpected exception's name
+               or (code == 1 and errors))  # a file that passed the checks and still failed
         if bad:
             failures.append((path.name, code, err.strip()[-300:]))
     print(f"{args.count} files in {folder}")
-    print(f"{'class':<16} {'files':>5}  exit codes")
+    print(f"{'class':<16} {'files':>5}  outcomes (exit code)")
     for kind in KINDS:
         c = counts[kind]
         print(f"{kind:<16} {sum(c.values()):>5}  " + ", ".join(f"{k}: {v}"
@@ -179,7 +182,7 @@ def main() -> int:
         total.update(c)
     print(f"{'all':<16} {sum(total.values()):>5}  "
           + ", ".join(f"{k}: {v}" for k, v in sorted(total.items())))
-    print(f"failures (tracebacks, exit 1 with an exception name, exit 2 not one line): "
+    print(f"failures (tracebacks, runs failing after the checks, exit 2 not one line): "
           f"{len(failures)}")
     for name, code, err in failures[:20]:
         print(f"  {name}: exit {code}: {err}")
