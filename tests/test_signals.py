@@ -87,3 +87,23 @@ def test_library_run_raises_interrupted_with_the_result(tmp_path: Path) -> None:
     assert info.value.result.summary["end_reason"] == "interrupted"
     assert 0.9 <= info.value.result.summary["sim_time_s"] <= 1.1  # stopped at the next step
     assert signal.getsignal(signal.SIGTERM) is previous
+
+
+def test_sigterm_during_network_conversion_leaves_no_temporary_folder(tmp_path: Path) -> None:
+    cache = tmp_path / "cache" / "networks"  # $UDMC_SUMO_CACHE/networks
+    net = tmp_path / "fresh.xodr"  # new content, so it is converted rather than found cached
+    net.write_text((ROOT / "networks" / "ml_acc.xodr").read_text() + "<!-- fresh -->\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "udmc_sumo", "run", "ml_acc", "--map", str(net), "--out",
+         str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "UDMC_SUMO_CACHE": str(cache.parent)})
+    deadline = time.monotonic() + 60
+    while not (cache.is_dir() and list(cache.glob(".convert-*"))):
+        assert proc.poll() is None and time.monotonic() < deadline, "no conversion seen"
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 143, stderr
+    assert "no results were written" in stderr
+    assert not list(cache.glob(".convert-*"))
+    assert not (tmp_path / "run").exists()

@@ -8,6 +8,7 @@ run ended by SIGINT / SIGTERM (its results written, see ``experiments.signals``)
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import math
 import os
@@ -252,6 +253,9 @@ def _interrupted(exc: Interrupted) -> int:
     else:
         what = "before the run started; no results were written"
     print(f"udmc-sumo: interrupted by {exc.name} {what}", file=sys.stderr)
+    # A signal asks to stop now, and the files are written: skip the interpreter's last garbage
+    # collection, which takes about 0.5 s over scikit-learn's and pandas' objects at exit.
+    gc.freeze()
     return exc.exit_code
 
 

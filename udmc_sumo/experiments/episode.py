@@ -171,40 +171,38 @@ def run_episode(
                 prepare_run_folder(out_dir)
         except Interrupted as exc:
             raise Interrupted(exc.signum, None) from None  # nothing of this run was written
-        limit = scenario.duration if max_time is None else min(max_time, scenario.duration)
-        config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
-                               log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE)
-        loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
-        loop.warnings = warnings
-        goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
-        try:
-            with SumoSession(config) as session:
-                ego = Ego(session, vehicle, driver.ego_mode)
-                ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
-                traffic = Traffic(session, network, scenario, route, seed, agents)
-                with session.quiet():
-                    traffic.populate()
-                session.step()
-                ego.on_inserted()
-                with session.quiet():
-                    traffic.start_lights()
-                observer = Observer(session, network, route, ego, observer_config)
-                driver.reset(DriverContext(scenario=scenario, network=network, route=route,
-                                           dt=dt, vehicle=vehicle,
-                                           target_speed=scenario.target_speed, seed=seed))
-                with guard.deferred():
+        with guard.deferred():  # from here on, a signal ends the run with its files written
+            limit = scenario.duration if max_time is None else min(max_time, scenario.duration)
+            config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
+                                   log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE)
+            loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
+            loop.warnings = warnings
+            goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
+            try:
+                with SumoSession(config) as session:
+                    ego = Ego(session, vehicle, driver.ego_mode)
+                    ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
+                    traffic = Traffic(session, network, scenario, route, seed, agents)
+                    with session.quiet():
+                        traffic.populate()
+                    session.step()
+                    ego.on_inserted()
+                    with session.quiet():
+                        traffic.start_lights()
+                    observer = Observer(session, network, route, ego, observer_config)
+                    with guard.immediate():
+                        driver.reset(DriverContext(
+                            scenario=scenario, network=network, route=route, dt=dt,
+                            vehicle=vehicle, target_speed=scenario.target_speed, seed=seed))
                     _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
                                  stop_on_collision, progress, guard)
-        except Interrupted:
-            if loop.end_reason == "running":
+            except Interrupted:  # raised in the driver's reset
                 loop.end_reason = "interrupted"
-        except BaseException as exc:
-            loop.end_reason = "error"
-            loop.error = f"{type(exc).__name__}: {exc}"
-            with guard.deferred():
+            except BaseException as exc:
+                loop.end_reason = "error"
+                loop.error = f"{type(exc).__name__}: {exc}"
                 _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)
-            raise
-        with guard.deferred():
+                raise
             if guard.signum is not None:
                 loop.signal = Interrupted(guard.signum).name
             result = _finish(scenario, driver, seed, route, loop, wall0, dt, out_dir)

@@ -4,9 +4,12 @@ A handler that raises inside the closed loop is not enough: CasADi polls Python'
 during a solve (``PyErr_CheckSignals``) and turns the raised ``KeyboardInterrupt`` into a failed
 solve, which the UDMC driver then survives by its fallback, so the interrupt is lost. Inside
 ``InterruptGuard.deferred()`` the handler therefore only records the signal; the closed loop looks
-at ``requested`` between steps and ends the episode. Outside it (network conversion, SUMO start)
-the handler raises ``Interrupted`` at once, so ``with``/``finally`` clean-ups (temporary folders,
-SUMO itself) run on SIGTERM as they do on Ctrl-C.
+at ``requested`` between steps and ends the episode; the whole SUMO session is deferred, so that no
+exception lands between two SUMO calls that belong together (stderr silenced and restored, the
+simulation closed). Outside it (network conversion, route planning) and inside
+``InterruptGuard.immediate()`` (the driver's reset, seconds of building the NLP) the handler
+raises ``Interrupted`` at once, so ``with``/``finally`` clean-ups (temporary folders) run on
+SIGTERM as they do on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -70,6 +73,17 @@ class InterruptGuard:
         """Signals inside this block are only recorded (see the module docstring)."""
         previous, self._deferring = self._deferring, True
         try:
+            yield
+        finally:
+            self._deferring = previous
+
+    @contextlib.contextmanager
+    def immediate(self) -> Iterator[None]:
+        """Signals inside this block raise at once, also one received just before it: for long
+        work inside a deferred block that leaves nothing half-done (building the NLP)."""
+        previous, self._deferring = self._deferring, False
+        try:
+            self.raise_if_requested()
             yield
         finally:
             self._deferring = previous
