@@ -90,3 +90,11 @@ def test_unplaced_vehicles_are_a_warning_in_the_summary(tmp_path: Path) -> None:
     assert summary["warnings"] == result.summary["warnings"]
     # library use: the handlers the caller had are back
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_unknown_signal_fails_before_sumo(tmp_path: Path) -> None:
+    sc = scenario(tmp_path, GOOD + '\n[[lights]]\njunction = "nowhere"\nphases = [["red", 3]]\n')
+    with pytest.raises(ScenarioError, match=r"case.toml: lights\[0\].junction: no traffic light "
+                                            r"'nowhere'"):
+        run_episode(sc, make_driver("sumo"), out_dir=tmp_path / "run")
+    assert not (tmp_path / "run").exists()

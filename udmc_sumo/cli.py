@@ -274,9 +274,10 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s",
-                        handlers=[_stderr_handler()])
+    if not logging.getLogger().handlers:  # else basicConfig is a no-op: no stderr copy to leak
+        logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,
+                            format="%(levelname)s %(name)s: %(message)s",
+                            handlers=[_stderr_handler()])
     from udmc_sumo.experiments.run_folder import RunFolderError
     from udmc_sumo.maps.opendrive import NetconvertError
     from udmc_sumo.scenario import ScenarioError

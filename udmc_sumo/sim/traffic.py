@@ -48,7 +48,8 @@ class AgentPlans:
 
 
 def plan_agents(scenario: Scenario, network: RoadNetwork) -> AgentPlans:
-    """Routes of the scripted vehicles and sidewalk ends of the pedestrians, or a ScenarioError."""
+    """Routes of the scripted vehicles and sidewalk ends of the pedestrians, or a ScenarioError
+    (also for a light program naming a signal the network does not have)."""
     routes = []
     for i, spec in enumerate(scenario.vehicles):
         try:
@@ -61,7 +62,17 @@ def plan_agents(scenario: Scenario, network: RoadNetwork) -> AgentPlans:
         field = f"pedestrians[{i}]"
         ends.append((_walk_lane(scenario, network, ped.start.x, ped.start.y, f"{field}.start"),
                      _walk_lane(scenario, network, ped.goal.x, ped.goal.y, f"{field}.goal")))
+    _check_light_junctions(scenario, network)
     return AgentPlans(vehicle_routes=tuple(routes), pedestrian_ends=tuple(ends))
+
+
+def _check_light_junctions(scenario: Scenario, network: RoadNetwork) -> None:
+    """Every signal a light program names exists; the rest is checked on SUMO's own program."""
+    known = sorted(t.getID() for t in network.sumolib_net.getTrafficLights())
+    for i, program in enumerate(scenario.lights):
+        if program.junction not in ("ego", "route", "all", *known):
+            raise scenario.error(f"lights[{i}].junction", f"no traffic light "
+                                 f"'{program.junction}' (known: {', '.join(known) or 'none'})")
 
 
 def _walk_lane(scenario: Scenario, network: RoadNetwork, x: float, y: float,
@@ -242,9 +253,6 @@ class Traffic:
         tls_ids = api.trafficlight.getIDList()
         if program.junction == "all":
             return [(t, ()) for t in tls_ids]
-        if program.junction not in ("ego", "route") and program.junction not in tls_ids:
-            raise self.scenario.error("lights.junction", f"no traffic light '{program.junction}' "
-                                                         f"(known: {', '.join(tls_ids)})")
         edges = self.ego_route.edges
         order = {e: i for i, e in enumerate(edges)}
         next_edge = dict(itertools.pairwise(edges))
