@@ -141,7 +141,8 @@ class Reader:
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
-            raise self.fail(show(unknown[0]).strip("'\""), "unknown field (misspelt?)")
+            key = show(unknown[0]).strip("'\"")  # a key may be any string: cut short, unquoted
+            raise self.fail(key, "unknown field (misspelt?)")
 
 
 def read_toml(source: Path) -> dict[str, Any]:
@@ -195,4 +196,4 @@ def check_network_file(path: Path) -> str:
         return f"not an XML file ({exc})"
     except OSError as exc:
         return f"cannot read ({exc.strerror or exc})"
-    return "empty file"
+    return "no XML element"
