@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from udmc_sumo import __version__
-from udmc_sumo.experiments.signals import Interrupted
+from udmc_sumo.experiments.signals import Interrupted, catch_interrupts
 
 log = logging.getLogger("udmc_sumo")
 
@@ -260,8 +260,6 @@ def _interrupted(exc: Interrupted) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from udmc_sumo.experiments.signals import catch_interrupts
-
     with catch_interrupts():
         try:
             return _main(argv)
