@@ -1,0 +1,47 @@
+"""The Drivers' options on the command line, shared by every command that runs a driver."""
+
+from __future__ import annotations
+
+import argparse
+
+from udmc_sumo.cli.common import UsageError
+
+
+def add_driver_options(parser: argparse.ArgumentParser) -> None:
+    udmc = parser.add_argument_group("udmc driver options")
+    udmc.add_argument("--predictor", choices=("igpr", "cv", "ctrv", "none"), default=None,
+                      help="motion predictor of surrounding agents (default: igpr)")
+    udmc.add_argument("--no-prediction", action="store_true",
+                      help="agents stay where they are (the paper's w/o-prediction ablation)")
+    udmc.add_argument("--vehicle-shape", choices=("ellipse", "double-circle"), default=None,
+                      help="vehicle potential field (default: ellipse)")
+    udmc.add_argument("--no-ttc", action="store_true", help="drop the TTC field (ablation)")
+    udmc.add_argument("--no-yield", action="store_true",
+                      help="no right-of-way rule at junctions: crossing traffic is left to the "
+                           "vehicle fields alone, as in the paper (ablation)")
+    udmc.add_argument("--uncertainty-aware", action="store_true",
+                      help="widen agent fields by the predictor's standard deviation")
+    udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
+                      help="NLP solver (default: fatrop, retried with ipopt on failure)")
+
+
+def driver_options(args: argparse.Namespace) -> dict[str, object]:
+    """Driver options given on the command line (only those the user set)."""
+    opts: dict[str, object] = {}
+    if args.no_prediction and args.predictor not in (None, "none"):
+        raise UsageError("--no-prediction contradicts --predictor " + args.predictor)
+    if args.no_prediction:
+        opts["predictor"] = "none"
+    elif args.predictor is not None:
+        opts["predictor"] = args.predictor
+    if args.vehicle_shape is not None:
+        opts["vehicle_shape"] = args.vehicle_shape
+    if args.no_ttc:
+        opts["use_ttc"] = False
+    if args.no_yield:
+        opts["right_of_way"] = None
+    if args.uncertainty_aware:
+        opts["uncertainty_aware"] = True
+    if args.solver is not None:
+        opts["solver"] = args.solver
+    return opts
