@@ -16,7 +16,7 @@ from udmc_sumo.maps.opendrive.repair import repair_road_links
 from udmc_sumo.maps.opendrive.road_marks import MarkSpan, crossing_allowed
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 MARKS = DATA / "marks.xodr"
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def cli(*args: str, env: dict[str, str] | None = None,
@@ -29,6 +29,7 @@ def test_scenarios_lists_one_line_each() -> None:
     assert any("45 km/h" in line for line in lines if line.startswith("ml_acc "))
 
 
+@pytest.mark.slow
 def test_run_writes_log_and_summary(tmp_path: Path) -> None:
     out = cli("run", "ml_acc", "--out", str(tmp_path), "--max-time", "2", "--seed", "7")
     assert out.returncode == 1  # cut short by --max-time: the goal is not reached
@@ -38,6 +39,7 @@ def test_run_writes_log_and_summary(tmp_path: Path) -> None:
     assert "time_limit" in out.stdout
 
 
+@pytest.mark.slow
 def test_full_run_exits_zero_at_the_goal(tmp_path: Path) -> None:
     out = cli("run", "sig_inter", "--out", str(tmp_path), "-q")
     assert out.returncode == 0, out.stdout + out.stderr

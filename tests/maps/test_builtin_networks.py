@@ -22,7 +22,7 @@ from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NETWORKS = ROOT / "networks"
 SCRIPT = ROOT / "scripts" / "make_networks.py"
 NAMES = ("ml_acc", "roundabout", "sig_inter", "mix_t_u")

@@ -13,7 +13,7 @@ from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 
-TOWN03 = Path(__file__).resolve().parents[1].parent / "shared/data/carla/Town03.xodr"
+TOWN03 = Path(__file__).resolve().parents[2].parent / "shared/data/carla/Town03.xodr"
 
 # name: ((x, y, yaw_deg) start, (x, y) goal), CARLA frame, from the paper's experiments.
 PAPER_POINTS = {

@@ -21,7 +21,9 @@ from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.experiments.signals import Interrupted
 from udmc_sumo.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # closed-loop SUMO runs
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def interrupt_a_udmc_run(out: Path, signum: int, after_s: float) -> tuple[int, float, str]:

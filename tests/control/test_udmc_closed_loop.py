@@ -12,6 +12,8 @@ from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import load_scenario
 
+pytestmark = pytest.mark.slow  # closed-loop SUMO runs
+
 BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
 TOWN03 = ["town03_ml_acc", "town03_roundabout", "town03_sig_inter", "town03_mix_t_u"]
 HAVE_TOWN03 = any((d / "carla" / "Town03.xodr").is_file() for d in data_dirs())

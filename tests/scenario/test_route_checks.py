@@ -40,6 +40,7 @@ def test_start_and_goal_must_be_apart(tmp_path: Path, goal: str, message: str) -
         plan_route(sc, load_network(sc))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("driver", ["sumo", "udmc"])
 def test_same_verdict_for_every_driver(tmp_path: Path, driver: str) -> None:
     sc = scenario(tmp_path, GOOD.replace("goal = [200.0, -5.25]", "goal = [20.0, -5.25]"))
@@ -81,6 +82,7 @@ def test_caller_mistakes_are_named_at_once(kwargs: dict, error: type, message: s
         run_episode("ml_acc", make_driver("sumo"))  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_unplaced_vehicles_are_a_warning_in_the_summary(tmp_path: Path) -> None:
     sc = scenario(tmp_path, GOOD + "\n[traffic]\ncount = 1000\n")
     result = run_episode(sc, make_driver("sumo"), out_dir=tmp_path / "run", max_time=0.2)

@@ -41,7 +41,7 @@ from udmc_sumo.prediction.kinematic import CTRV, turn_rate
 
 DT = 0.05
 KINDS = ("vehicle", "pedestrian")
-SV_HISTORY = Path(__file__).resolve().parents[2] / "shared" / "data" / "udmc_upstream" / \
+SV_HISTORY = Path(__file__).resolve().parents[3] / "shared" / "data" / "udmc_upstream" / \
     "sv_history.npy"
 
 

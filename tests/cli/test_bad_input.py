@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -58,6 +58,7 @@ def test_scenario_errors_found_on_the_network_are_exit_2(tmp_path: Path) -> None
                     "empty.xodr: --map: not an XML file")
 
 
+@pytest.mark.slow
 def test_a_run_folder_never_mixes_two_runs(tmp_path: Path) -> None:
     (tmp_path / "summary.json").write_text(json.dumps({"scenario": "earlier", "seed": 99}))
     (tmp_path / "steps.parquet").write_text("not parquet")
@@ -72,6 +73,7 @@ def test_a_run_folder_never_mixes_two_runs(tmp_path: Path) -> None:
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
 
 
+@pytest.mark.slow
 def test_unplaced_vehicles_reach_stderr(tmp_path: Path) -> None:
     text = (ROOT / "scenarios" / "ml_acc.toml").read_text()
     busy = tmp_path / "busy.toml"

@@ -23,6 +23,8 @@ from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import load_scenario
 from udmc_sumo.vehicle import VehicleParams
 
+pytestmark = pytest.mark.slow  # closed-loop SUMO runs
+
 CAR = VehicleParams()
 DT = 0.05
 

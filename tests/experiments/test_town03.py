@@ -11,8 +11,11 @@ from udmc_sumo.scenario import load_scenario
 
 TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
                if (d / "carla" / "Town03.xodr").is_file()), None)
-pytestmark = pytest.mark.skipif(TOWN03 is None, reason="CARLA Town03.xodr not found in "
-                                "../shared/data/carla or $UDMC_SUMO_DATA/carla")
+pytestmark = [
+    pytest.mark.slow,  # closed-loop SUMO runs
+    pytest.mark.skipif(TOWN03 is None, reason="CARLA Town03.xodr not found in "
+                       "../shared/data/carla or $UDMC_SUMO_DATA/carla"),
+]
 
 
 @pytest.mark.parametrize("name", ["town03_ml_acc", "town03_roundabout", "town03_sig_inter",

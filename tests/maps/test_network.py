@@ -17,7 +17,7 @@ from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
-MARKS = Path(__file__).parent / "data" / "marks.xodr"
+MARKS = Path(__file__).resolve().parents[1] / "data" / "marks.xodr"
 
 
 @pytest.fixture(scope="module")
@@ -263,7 +263,7 @@ def test_a_point_on_the_seam_between_two_lanes_is_on_the_road(net: RoadNetwork) 
 
 
 # -- connections and right of way ------------------------------------------------------------
-NETWORKS = Path(__file__).resolve().parents[1] / "networks"
+NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 
 
 @pytest.fixture(scope="module")

@@ -26,7 +26,7 @@ from udmc_sumo.maps.route_file import (
     write_route_file,
 )
 
-NETWORKS = Path(__file__).resolve().parents[1] / "networks"
+NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 EAST, WEST, NORTH = 0.0, math.pi, math.pi / 2
 
 

@@ -17,6 +17,8 @@ from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import ScenarioError, load_scenario
 from udmc_sumo.vehicle import VehicleParams, rollout_numpy
 
+pytestmark = pytest.mark.slow  # closed-loop SUMO runs
+
 BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
 
 
@@ -56,7 +58,6 @@ def test_smoke_run_each_builtin_scenario(name: str, tmp_path: Path) -> None:
     assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == name
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", BUILTIN)
 def test_sumo_driver_reaches_the_goal(name: str) -> None:
     result = run_episode(load_scenario(name), make_driver("sumo"))

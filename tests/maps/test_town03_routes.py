@@ -11,7 +11,7 @@ from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.route_file import plan_route, read_route_file
 from udmc_sumo.resources import data_dirs
 
-ROUTES = Path(__file__).resolve().parents[1] / "scenarios" / "routes" / "town03_paper.xml"
+ROUTES = Path(__file__).resolve().parents[2] / "scenarios" / "routes" / "town03_paper.xml"
 TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
                if (d / "carla" / "Town03.xodr").is_file()), None)
 pytestmark = pytest.mark.skipif(TOWN03 is None, reason="CARLA Town03.xodr not found in "

@@ -12,7 +12,7 @@ from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.random_routes import draw_routes
 from udmc_sumo.maps.route_file import plan_route
 
-NETWORKS = Path(__file__).resolve().parents[1] / "networks"
+NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 
 
 @pytest.fixture(scope="module")

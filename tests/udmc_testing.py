@@ -1,0 +1,55 @@
+"""Helpers and fixed points shared by several test modules (not a test module itself)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from udmc_sumo.angles import wrap_angle
+from udmc_sumo.maps.lane_graph import Waypoint
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.resources import data_dirs
+
+ROOT = Path(__file__).resolve().parents[1]
+"""The checkout."""
+NETWORKS = ROOT / "networks"
+DATA = Path(__file__).resolve().parent / "data"
+"""Small test fixtures made for this suite (tests/data)."""
+TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
+               if (d / "carla" / "Town03.xodr").is_file()), None)
+"""CARLA's Town03 from the shared data, or None: tests that need it skip."""
+TOWN03_MISSING = "CARLA Town03.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
+
+# (start, start heading, goal) of the ego in networks/README.md.
+EGO = {
+    "ml_acc": ((30.0, -5.25), 0.0, (413.75, 80.0)),
+    "roundabout": ((5.25, -100.0), math.pi / 2, (5.25, 100.0)),
+    "sig_inter": ((1.75, -72.0), math.pi / 2, (-52.0, 1.75)),
+    "mix_t_u": ((40.0, -1.75), 0.0, (70.0, 1.75)),
+}
+
+
+def lane_ids(wps: list[Waypoint]) -> list[str]:
+    """The lanes a waypoint list runs on, in order, each once per visit."""
+    out: list[str] = []
+    for w in wps:
+        if not out or out[-1] != w.lane.id:
+            out.append(w.lane.id)
+    return out
+
+
+def max_lane_offset(path: ReferencePath) -> float:
+    """Largest distance of the path from the centreline of the lane it is on, away from lane
+    changes."""
+    worst = 0.0
+    for s, xy in zip(path.sample_s, path.sample_xy, strict=True):
+        if any(a - 1.0 <= s <= b + 1.0 for a, b in path.lane_change_spans):
+            continue
+        worst = max(worst, path.lane_at(float(s)).distance(xy))
+    return worst
+
+
+def heading_jumps(path: ReferencePath) -> np.ndarray:
+    return np.abs([wrap_angle(d) for d in np.diff(path.heading_at(path.sample_s))])
