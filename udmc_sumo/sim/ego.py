@@ -57,7 +57,10 @@ class Ego:
     # -- set-up -----------------------------------------------------------------------------
     def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
         api = self.session.api
-        api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+        if EGO_TYPE not in api.vehicletype.getIDList():
+            # Declared by the session when jam handling is on, so that it never removes the
+            # ego; with the same defaults as SUMO's DEFAULT_VEHTYPE, copied here otherwise.
+            api.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
         api.vehicletype.setLength(EGO_TYPE, self.params.length)
         api.vehicletype.setWidth(EGO_TYPE, self.params.width)
         api.vehicletype.setSpeedFactor(EGO_TYPE, 1.0)

@@ -10,11 +10,13 @@ import contextlib
 import logging
 import os
 import sys
+import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
+from xml.sax.saxutils import escape
 
 from udmc_sumo.checks import check_positive, check_range
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
@@ -34,6 +36,12 @@ def _check_type(obj: Any, name: str, types: type | tuple[type, ...], what: str) 
         raise ValueError(f"{type(obj).__name__}.{name} must be {what}, got {value!r}")
 
 
+def _check_strings(obj: Any, name: str) -> None:
+    value = getattr(obj, name)
+    if not isinstance(value, tuple) or not all(isinstance(a, str) for a in value):
+        raise ValueError(f"{type(obj).__name__}.{name} must be a tuple of strings, got {value!r}")
+
+
 @dataclass(frozen=True)
 class SessionConfig:
     net_file: Path
@@ -46,6 +54,18 @@ class SessionConfig:
     """Run ``sumo-gui`` through traci instead of libsumo (needs a display)."""
     log_file: Path | None = None
     """SUMO's own messages (warnings, collisions) go here; else they are discarded."""
+    jam_removal_time: float = 120.0
+    """[s] a background vehicle that has stood this long at the head of its queue is taken to
+    be in a gridlock and removed by SUMO (``--time-to-teleport`` with ``.remove``); 0 turns jam
+    handling off. Longer than any built-in scenario's duration (at most 90 s), so their cars
+    waiting at a held red are never removed, and shorter than the benchmark's 180 s "blocked"
+    rule, so a deadlock ahead of the ego clears before the ego's route would be ended. The ego
+    itself is exempt: see ``jam_exempt_types``."""
+    jam_exempt_types: tuple[str, ...] = ("ego_type",)
+    """Vehicle types that jam handling never removes, by default the ego's (``sim.ego.EGO_TYPE``):
+    SUMO would otherwise remove an ego that waits at a long red, however it is driven. The
+    session declares them before the start with SUMO's ``timeToTeleport="-1"``; whoever adds
+    such a type later sets its attributes on the declared type instead of creating it."""
     extra_args: tuple[str, ...] = field(default_factory=tuple)
     """Further SUMO command-line arguments, appended after the project's own."""
 
@@ -54,28 +74,45 @@ class SessionConfig:
         check_positive(self, ("step_length",))
         check_range(self, "step_length", high=1.0)
         check_range(self, "seed", 0, integer=True)
+        check_range(self, "jam_removal_time", 0.0)
         _check_type(self, "gui", bool, "True or False")
         _check_type(self, "log_file", (Path, type(None)), "a pathlib.Path or None")
-        _check_type(self, "extra_args", tuple, "a tuple of strings")
-        if not all(isinstance(a, str) for a in self.extra_args):
-            raise ValueError(f"SessionConfig.extra_args must be a tuple of strings, got "
-                             f"{self.extra_args!r}")
+        _check_strings(self, "jam_exempt_types")
+        _check_strings(self, "extra_args")
 
-    def sumo_args(self) -> list[str]:
+    def _jam_args(self) -> list[str]:
+        """SUMO's gridlock handling: remove, never teleport, so no car reappears elsewhere."""
+        if self.jam_removal_time == 0.0:
+            return ["--time-to-teleport", "-1"]
+        return ["--time-to-teleport", f"{self.jam_removal_time:g}",
+                "--time-to-teleport.remove", "true"]
+
+    def exempt_types_xml(self) -> str | None:
+        """The additional file that declares ``jam_exempt_types``, or None if there is none."""
+        if self.jam_removal_time == 0.0 or not self.jam_exempt_types:
+            return None
+        types = "".join(f'    <vType id="{escape(t)}" timeToTeleport="-1"/>\n'
+                        for t in self.jam_exempt_types)
+        return f"<additional>\n{types}</additional>\n"
+
+    def sumo_args(self, additional: Path | None = None) -> list[str]:
+        """SUMO's command line; ``additional`` is the written ``exempt_types_xml()``."""
         args = [
             "-n", str(self.net_file),
             "--step-length", f"{self.step_length:g}",
             "--seed", str(self.seed),
-            # Every contact counts: junctions are checked too, nobody is teleported or removed,
-            # and only physical overlap (not a min-gap violation) is a collision.
+            # Every contact counts: junctions are checked too, nobody is teleported or removed
+            # for a collision, and only physical overlap (not a min-gap violation) is one.
             "--collision.check-junctions", "true",
             "--collision.action", "warn",
             "--collision.mingap-factor", "0",
-            "--time-to-teleport", "-1",
+            *self._jam_args(),
             "--pedestrian.model", "striping",
             "--no-step-log", "true",
             "--duration-log.disable", "true",
         ]
+        if additional is not None:
+            args += ["--additional-files", str(additional)]
         if self.log_file is not None:
             args += ["--log", str(self.log_file)]
         else:
@@ -103,6 +140,7 @@ class SumoSession:
         self.step_count = 0
         self._null_fd: int | None = None
         self._saved_fd: int | None = None
+        self._additional: Path | None = None
 
     @property
     def constants(self) -> ModuleType:
@@ -119,6 +157,7 @@ class SumoSession:
             raise SumoStartError("a SUMO simulation is already running in this process "
                                  "(libsumo allows one; run episodes in separate processes)")
         sumo_home()  # sets SUMO_HOME for SUMO's own tools when the wheel provides it
+        self._additional = self._write_additional()
         if self.config.gui:
             ok, why = display_available()
             if not ok:
@@ -126,16 +165,17 @@ class SumoSession:
             import traci
 
             self.api = traci
-            cmd = [str(sumo_binary("sumo-gui")), *self.config.sumo_args()]
+            cmd = [str(sumo_binary("sumo-gui")), *self.config.sumo_args(self._additional)]
         else:
             import libsumo
 
             self.api = libsumo
-            cmd = [str(sumo_binary("sumo")), *self.config.sumo_args()]
+            cmd = [str(sumo_binary("sumo")), *self.config.sumo_args(self._additional)]
         log.debug("starting %s", " ".join(cmd))
         try:
             self.api.start(cmd)
         except Exception as exc:  # libsumo raises its own TraCIException / FatalTraCIError
+            self._remove_additional()
             raise SumoStartError(f"SUMO failed to start on {self.config.net_file}: {exc}") from exc
         _ACTIVE = self
         self.step_count = 0
@@ -145,6 +185,20 @@ class SumoSession:
             self._null_fd = os.open(os.devnull, os.O_WRONLY)
             self._saved_fd = os.dup(2)
         return self
+
+    def _write_additional(self) -> Path | None:
+        text = self.config.exempt_types_xml()
+        if text is None:
+            return None
+        fd, name = tempfile.mkstemp(prefix="udmc_sumo_types_", suffix=".add.xml")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        return Path(name)
+
+    def _remove_additional(self) -> None:
+        if self._additional is not None:
+            self._additional.unlink(missing_ok=True)
+            self._additional = None
 
     @contextlib.contextmanager
     def quiet(self) -> Iterator[None]:
@@ -173,6 +227,7 @@ class SumoSession:
             except Exception as exc:  # closing a crashed simulation must not mask the crash
                 log.warning("closing SUMO failed: %s", exc)
             _ACTIVE = None
+        self._remove_additional()
         for fd in (self._null_fd, self._saved_fd):
             if fd is not None:
                 os.close(fd)
