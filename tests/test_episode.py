@@ -178,8 +178,11 @@ def test_moved_ego_gets_its_route_back_after_sumo_cut_it_short() -> None:
             session.step()
             ego.sync_from_sumo()
             if lane is other:
+                # SUMO cut the route down to that edge; the harness planned it anew from there
+                # to the goal.
                 assert api.vehicle.getRoadID(EGO_ID) == other.edge_id
-                assert tuple(api.vehicle.getRoute(EGO_ID)) == (other.edge_id,)  # cut short
+                replanned = tuple(api.vehicle.getRoute(EGO_ID))
+                assert replanned[0] == other.edge_id and replanned[-1] == route.edges[-1]
         assert api.vehicle.getRoadID(EGO_ID) == home.edge_id
         assert tuple(api.vehicle.getRoute(EGO_ID)) == tuple(route.edges)  # and set again
-        assert ego.route_restores == 1
+        assert ego.route_restores == 1 and ego.route_replans == 1

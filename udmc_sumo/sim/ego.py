@@ -51,8 +51,13 @@ class Ego:
         self._accel = 0.0
         self.arrived = False
         self._edges: tuple[str, ...] = ()
+        self._goal_edge = ""
+        self._no_route_from: set[str] = set()
         self.route_restores = 0
         """Times SUMO had cut the moved ego's route short and it was set again."""
+        self.route_replans = 0
+        """Times the moved ego was off its planned edges and SUMO's route was planned anew from
+        where it was to the goal."""
 
     # -- set-up -----------------------------------------------------------------------------
     def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
@@ -69,6 +74,7 @@ class Ego:
         api.vehicletype.setColor(EGO_TYPE, (220, 30, 30, 255))
         api.route.add(ROUTE_ID, list(route.edges))
         self._edges = tuple(route.edges)
+        self._goal_edge = route.edges[-1]
         lane_index = route.start_lane.index
         # SUMO positions vehicles by the front bumper: the centre sits half a length behind.
         depart_pos = min(route.start_s + 0.5 * self.params.length, route.start_lane.length)
@@ -128,16 +134,49 @@ class Ego:
         """Free placement maps the ego onto the nearest lane; inside a junction that may be a
         junction lane of another link, and SUMO then cuts the ego's route down to that edge.
         SUMO's cars judge the ego by the links of its route (SUMO issue #6140), so once the
-        ego is back on an edge of its own route, the rest of the route is set again."""
+        ego is back on an edge of its own route, the rest of the route is set again; on a
+        normal edge off the plan, SUMO's route is planned anew from there to the goal edge.
+        Never raises: where no route fits, the ego goes on with the route SUMO gave it."""
         api = self.session.api
         edge = api.vehicle.getRoadID(EGO_ID)
-        if edge not in self._edges:
-            return  # in a junction or off the route: nothing to anchor the route to
-        rest = self._edges[self._edges.index(edge):]
-        current = api.vehicle.getRoute(EGO_ID)
-        if tuple(current[api.vehicle.getRouteIndex(EGO_ID):]) != rest:
-            api.vehicle.setRoute(EGO_ID, list(rest))
-            self.route_restores += 1
+        if not edge or edge.startswith(":"):
+            return  # in a junction: nothing to anchor the route to until it is out
+        current = tuple(api.vehicle.getRoute(EGO_ID))
+        index = api.vehicle.getRouteIndex(EGO_ID)
+        if not 0 <= index < len(current):
+            return
+        # A new route must hold the edge SUMO's route position is at, which after a free
+        # placement need not be the edge the ego is on.
+        at = current[index]
+        if edge in self._edges:
+            wanted = self._edges[self._edges.index(edge):]
+            if current[index:] == wanted:
+                return
+            if at not in wanted:
+                log.debug("ego on %s, SUMO's route at %s: route restore deferred", edge, at)
+            elif self._set_route(wanted):
+                self.route_restores += 1
+            return
+        if at != edge or current[-1] == self._goal_edge or edge in self._no_route_from:
+            return  # already planned anew from here, or known to have no way to the goal
+        found = api.simulation.findRoute(edge, self._goal_edge, vType=EGO_TYPE)
+        if not found.edges or found.edges[0] != edge:
+            self._no_route_from.add(edge)
+            log.info("ego on edge %s off its route, with no route from there to the goal "
+                     "edge %s: going on without a route restore", edge, self._goal_edge)
+            return
+        if self._set_route(tuple(found.edges)):
+            self.route_replans += 1
+            log.debug("ego off its route on %s: SUMO route planned anew (%d edges)", edge,
+                      len(found.edges))
+
+    def _set_route(self, edges: tuple[str, ...]) -> bool:
+        try:
+            self.session.api.vehicle.setRoute(EGO_ID, list(edges))
+        except self.session.api.TraCIException as exc:
+            log.info("ego route not set (%s): going on with SUMO's route", exc)
+            return False
+        return True
 
     def apply(self, control: np.ndarray | None) -> None:
         """Moved mode: integrate one step with ``control`` and place the ego there."""
