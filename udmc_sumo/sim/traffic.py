@@ -15,15 +15,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from udmc_sumo.scenario import LightProgram, Scenario
+from udmc_sumo.sim.ego import EGO_ID, EGO_TYPE
 
 if TYPE_CHECKING:
-    from udmc_sumo.maps.network import RoadNetwork, Route
+    from udmc_sumo.maps.network import Lane, RoadNetwork, Route
     from udmc_sumo.sim.session import SumoSession
 
 log = logging.getLogger(__name__)
 
 _SPAWN_SPACING = 12.0  # [m] between random vehicles on one lane, so insertion is never blocked
 _MIN_TRIP = 60.0  # [m] random vehicles drive at least this far
+_SPAWN_GAP = 2.0  # [m] kept free ahead of and behind every vehicle when traffic is spawned
+_SPAWN_SIDE_MARGIN = 0.2  # [m] added to widths: side by side on adjacent lanes stays allowed
+_TYPE = "DEFAULT_VEHTYPE"  # random vehicles; scripted ones copy it
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,41 @@ class LightPlan:
     """(SUMO state string, duration [s])"""
 
 
+@dataclass(frozen=True)
+class Footprint:
+    """A vehicle's rectangle where it is spawned: centre [m], heading [rad], size [m]."""
+
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+
+    @classmethod
+    def behind_front(cls, lane: Lane, front_s: float, length: float, width: float) -> Footprint:
+        """The footprint of a vehicle whose front bumper is at ``front_s`` on ``lane`` (SUMO's
+        departPos)."""
+        s = min(max(front_s - 0.5 * length, 0.0), lane.length)
+        x, y = lane.position(s, 0.0)
+        return cls(float(x), float(y), float(lane.heading_at(s)), length, width)
+
+    def overlaps(self, other: Footprint, gap: float = _SPAWN_GAP) -> bool:
+        """Whether the two rectangles, each ``gap`` longer at both ends and a small margin
+        wider, intersect (separating axis test: disjoint iff some edge normal separates)."""
+        boxes = [(f, 0.5 * f.length + gap, 0.5 * (f.width + _SPAWN_SIDE_MARGIN))
+                 for f in (self, other)]
+        centre = np.array([other.x - self.x, other.y - self.y])
+        for f, _, _ in boxes:
+            for axis in (np.array([math.cos(f.yaw), math.sin(f.yaw)]),
+                         np.array([-math.sin(f.yaw), math.cos(f.yaw)])):
+                reach = sum(half_l * abs(math.cos(g.yaw) * axis[0] + math.sin(g.yaw) * axis[1])
+                            + half_w * abs(-math.sin(g.yaw) * axis[0] + math.cos(g.yaw) * axis[1])
+                            for g, half_l, half_w in boxes)
+                if abs(float(centre @ axis)) > reach:
+                    return False
+        return True
+
+
 class Traffic:
     def __init__(self, session: SumoSession, network: RoadNetwork, scenario: Scenario,
                  ego_route: Route, seed: int) -> None:
@@ -44,9 +83,21 @@ class Traffic:
         traffic_seed = scenario.traffic.seed if scenario.traffic.seed is not None else seed
         self.rng = np.random.default_rng(traffic_seed)
         self.light_plans: list[LightPlan] = []
+        self.placed: list[tuple[str, str, Footprint]] = []
+        """(vehicle id, lane id, footprint) of every vehicle present at the start: no vehicle
+        is spawned overlapping one of them."""
+
+    def _overlapping(self, lane_id: str, footprint: Footprint) -> str | None:
+        """The vehicle that ``footprint`` would overlap. On one lane SUMO's own insertion check
+        holds a SUMO-driven vehicle back until its place is free; it does not look across
+        lanes (roads that overlap near junctions, a rear end beyond the lane's start), nor
+        trust the moved ego's place, so those are checked here."""
+        return next((vid for vid, lane, f in self.placed
+                     if (vid == EGO_ID or lane != lane_id) and f.overlaps(footprint)), None)
 
     def populate(self) -> None:
         """Add vehicles and pedestrians; they enter with the next simulation step."""
+        self._ego_footprint()
         self._scripted_vehicles()
         self._random_vehicles()
         self._pedestrians()
@@ -62,6 +113,16 @@ class Traffic:
                     self.light_plans.append(self._apply_light_program(program, tls_id, links))
 
     # -- vehicles ---------------------------------------------------------------------------
+    def _ego_footprint(self) -> None:
+        """The ego, when it was added before the traffic (as an episode does)."""
+        api = self.session.api
+        if EGO_TYPE not in api.vehicletype.getIDList():
+            return
+        length, route = api.vehicletype.getLength(EGO_TYPE), self.ego_route
+        front = min(route.start_s + 0.5 * length, route.start_lane.length)  # as sim.ego inserts
+        self.placed.append((EGO_ID, route.start_lane.id, Footprint.behind_front(
+            route.start_lane, front, length, api.vehicletype.getWidth(EGO_TYPE))))
+
     def _scripted_vehicles(self) -> None:
         api = self.session.api
         for i, spec in enumerate(self.scenario.vehicles):
@@ -72,7 +133,19 @@ class Traffic:
             except ValueError as exc:
                 raise self.scenario.error(field, str(exc)) from None
             type_id = f"type_{spec.id}"
-            api.vehicletype.copy("DEFAULT_VEHTYPE", type_id)
+            api.vehicletype.copy(_TYPE, type_id)
+            if spec.depart <= self.session.config.step_length:
+                # Enters together with the ego: a scenario that puts it on another vehicle is
+                # wrong, and would start with a collision. Later ones wait for SUMO's own
+                # insertion check, which holds them back while their place is taken.
+                footprint = Footprint.behind_front(route.start_lane, route.start_s,
+                                                   api.vehicletype.getLength(type_id),
+                                                   api.vehicletype.getWidth(type_id))
+                other = self._overlapping(route.start_lane.id, footprint)
+                if other is not None:
+                    raise self.scenario.error(field, f"starts overlapping vehicle '{other}' "
+                                                     f"(keep {_SPAWN_GAP:g} m between them)")
+                self.placed.append((spec.id, route.start_lane.id, footprint))
             api.vehicletype.setSpeedFactor(type_id, 1.0)
             api.vehicletype.setSpeedDeviation(type_id, 0.0)
             api.vehicletype.setMaxSpeed(type_id, spec.speed)
@@ -109,6 +182,7 @@ class Traffic:
         candidates = self._spawn_candidates()
         net = self.network.sumolib_net
         reachable: dict[str, list[str]] = {}
+        size = api.vehicletype.getLength(_TYPE), api.vehicletype.getWidth(_TYPE)
         order = self.rng.permutation(len(candidates))
         placed = 0
         for idx in order:
@@ -116,6 +190,9 @@ class Traffic:
                 break
             lane_id, pos, _ = candidates[idx]
             lane = self.network.lanes[lane_id]
+            footprint = Footprint.behind_front(lane, pos, *size)
+            if self._overlapping(lane_id, footprint) is not None:
+                continue  # taken by the ego or another vehicle, also on a lane that crosses
             if lane.edge_id not in reachable:
                 # Destinations known to be reachable, so SUMO's router is never asked in vain.
                 reached = net.getReachable(net.getEdge(lane.edge_id), vclass="passenger")
@@ -140,6 +217,7 @@ class Traffic:
             api.route.add(f"route_{vid}", list(found.edges))
             api.vehicle.add(vid, f"route_{vid}", depart="now", departLane=str(lane.index),
                             departPos=f"{pos:.2f}", departSpeed="max")
+            self.placed.append((vid, lane_id, footprint))
             placed += 1
         if placed < count:
             log.warning("placed %d of %d random vehicles (not enough room %g-%g m from the ego)",
