@@ -157,11 +157,12 @@ class SumoSession:
             raise SumoStartError("a SUMO simulation is already running in this process "
                                  "(libsumo allows one; run episodes in separate processes)")
         sumo_home()  # sets SUMO_HOME for SUMO's own tools when the wheel provides it
-        self._additional = self._write_additional()
         if self.config.gui:
             ok, why = display_available()
             if not ok:
                 raise SumoStartError(f"--gui: {why}")
+        self._additional = self._write_additional()
+        if self.config.gui:
             import traci
 
             self.api = traci
