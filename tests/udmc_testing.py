@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.lane_graph import Waypoint
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.resources import data_dirs
+from udmc_sumo.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 """The checkout."""
@@ -53,3 +55,11 @@ def max_lane_offset(path: ReferencePath) -> float:
 
 def heading_jumps(path: ReferencePath) -> np.ndarray:
     return np.abs([wrap_angle(d) for d in np.diff(path.heading_at(path.sample_s))])
+
+
+def hold_red(scenario: Scenario, seconds: float) -> Scenario:
+    """``scenario`` with the first light program's opening red held for ``seconds``."""
+    light = scenario.lights[0]
+    assert light.phases[0][0] == "red", light
+    phases = ((light.phases[0][0], seconds), *light.phases[1:])
+    return replace(scenario, lights=(replace(light, phases=phases), *scenario.lights[1:]))

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 
 import pytest
+from udmc_testing import hold_red
 
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
@@ -61,12 +61,10 @@ def test_sig_inter_turns_left_from_its_turning_lane(runs) -> None:
     assert all(not lane.startswith("-4#1_0") for lane in lanes)  # never into the other lane
 
 
-def test_sig_inter_stops_smoothly_before_a_red_line(tmp_path: Path) -> None:
+def test_sig_inter_stops_smoothly_before_a_red_line() -> None:
     # The built-in light turns green before the ego reaches it; hold red longer.
-    text = load_scenario("sig_inter").source.read_text()
-    long_red = tmp_path / "long_red.toml"
-    long_red.write_text(text.replace('["red", 4.5]', '["red", 14]'))
-    result = run_episode(load_scenario(long_red), make_driver("udmc"), max_time=14.0)
+    long_red = hold_red(load_scenario("sig_inter"), 14.0)
+    result = run_episode(long_red, make_driver("udmc"), max_time=14.0)
     steps = result.steps
     assert result.summary["rule_violations"] == 0
     assert steps["tls_distance_m"].min() > 0.0  # front never past the stop line
@@ -114,13 +112,11 @@ def test_fallback_serves_the_old_plan_then_brakes_when_the_solver_fails() -> Non
     assert result.summary["collisions"] == 0 and result.summary["rule_violations"] == 0
 
 
-def test_sig_inter_left_turn_after_a_long_red_waits_for_oncoming_traffic(tmp_path: Path) -> None:
+def test_sig_inter_left_turn_after_a_long_red_waits_for_oncoming_traffic() -> None:
     # Held red for 10 s, the green comes just as north_straight approaches at 40 km/h: turning
     # at once would cut across it (the vehicle fields see it 0.5 s ahead only). The ego waits.
-    text = load_scenario("sig_inter").source.read_text()
-    long_red = tmp_path / "long_red.toml"
-    long_red.write_text(text.replace('["red", 4.5]', '["red", 10]'))
-    result = run_episode(load_scenario(long_red), make_driver("udmc"))
+    long_red = hold_red(load_scenario("sig_inter"), 10.0)
+    result = run_episode(long_red, make_driver("udmc"))
     s = result.summary
     assert s["end_reason"] == "goal", s["events"]
     assert (s["collisions"], s["rule_violations"]) == (0, 0), s["events"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.observation import Observation
-from udmc_sumo.scenario import ScenarioError, load_scenario
+from udmc_sumo.scenario import Point, ScenarioError, VehicleSpec, load_scenario
 from udmc_sumo.vehicle import VehicleParams, rollout_numpy
 
 pytestmark = pytest.mark.slow  # closed-loop SUMO runs
@@ -82,16 +83,15 @@ def test_moved_ego_follows_the_bicycle_model_in_sumo() -> None:
     assert driver.seen[-1].lane is not None and driver.seen[-1].lane.lane_id.startswith("-1_")
 
 
-def test_sumo_traffic_reacts_to_a_moved_ego(tmp_path: Path) -> None:
+def test_sumo_traffic_reacts_to_a_moved_ego() -> None:
     # The ego stands still in its lane; a scripted vehicle behind it must stop, not drive through.
-    text = (Path(load_scenario("ml_acc").source).read_text()
-            .split("[[vehicles]]")[0]
-            + '\n[[vehicles]]\nid = "follower"\nstart = [0.0, -5.25]\ngoal = [390.0, -5.25]\n'
-              'speed_kmh = 40\nlane_change = false\n')
-    scenario_file = tmp_path / "stand.toml"
-    scenario_file.write_text(text.replace("start = [20.0, -5.25]", "start = [60.0, -5.25]"))
+    base = load_scenario("ml_acc")
+    follower = VehicleSpec(id="follower", start=Point(0.0, -5.25), goal=Point(390.0, -5.25),
+                           speed=40 / 3.6, lane_change=False)
+    scenario = replace(base, ego=replace(base.ego, start=Point(60.0, -5.25)),
+                       vehicles=(follower,))
     driver = ScriptedControl(lambda t: (0.0, 0.0))
-    result = run_episode(load_scenario(scenario_file), driver, max_time=15.0)
+    result = run_episode(scenario, driver, max_time=15.0)
     assert result.summary["collisions_sumo"] == 0
     follower = [a for a in driver.seen[-1].vehicles() if a.id == "follower"]
     assert follower, "the follower should be near the ego"
