@@ -1,7 +1,8 @@
 """Run one scenario with one Driver: the closed loop observe -> Driver -> Command -> SUMO step.
 
 An episode leaves its evidence in ``out_dir``: ``steps.parquet`` (one row per control step),
-``summary.json`` (one row of results) and ``sumo.log`` (SUMO's own messages). Both files are
+``summary.json`` (one row of results), ``sumo.log`` (SUMO's own messages) and, unless
+``log_scene`` is off, the whole scene (``scene_log``: every agent, the lights, the plans). They are
 written even when the episode fails part-way (``end_reason = "error"``) or is ended by SIGINT or
 SIGTERM (``end_reason = "interrupted"``, then ``Interrupted`` is raised with the result).
 Everything that can be checked without SUMO (arguments, routes, agent placement, the output
@@ -34,6 +35,7 @@ from udmc_sumo.experiments.run_folder import (
     write_text_atomic,
 )
 from udmc_sumo.experiments.run_warnings import collect_warnings
+from udmc_sumo.experiments.scene_log import SceneLog
 from udmc_sumo.experiments.signals import Interrupted, InterruptGuard, catch_interrupts
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
@@ -44,6 +46,7 @@ from udmc_sumo.scenario import SEED_MAX, Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
 from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
+from udmc_sumo.sim.scene import SceneReader
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic, plan_agents
 from udmc_sumo.vehicle import VehicleParams
@@ -80,6 +83,7 @@ class _Loop:
     metrics: EpisodeMetrics | None = None
     warnings: list[str] = field(default_factory=list)
     signal: str = ""
+    scene: SceneLog | None = None
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -148,13 +152,16 @@ def run_episode(
     observer_config: ObserverConfig = ObserverConfig(),
     vehicle: VehicleParams = VehicleParams(),
     progress: Progress | None = None,
+    log_scene: bool = True,
+    sumo_args: tuple[str, ...] = (),
 ) -> EpisodeResult:
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
     ``max_time`` cuts the scenario's own duration limit short (smoke tests); ``seed`` defaults to
     the scenario's. SIGINT and SIGTERM end the episode between two steps: its files are written
     and ``Interrupted`` (carrying the result) is raised; the previous signal handlers are back
-    when this returns.
+    when this returns. ``log_scene`` keeps the whole scene for the run folder (no effect
+    without ``out_dir``); ``sumo_args`` are further SUMO options (``SessionConfig.extra_args``).
     """
     _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
@@ -175,7 +182,8 @@ def run_episode(
         with guard.deferred():  # from here on, a signal ends the run with its files written
             limit = scenario.duration if max_time is None else min(max_time, scenario.duration)
             config = SessionConfig(net_file=network.path, step_length=dt, seed=seed, gui=gui,
-                                   log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE)
+                                   log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE,
+                                   extra_args=tuple(sumo_args))
             loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
             loop.warnings = warnings
             goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
@@ -191,6 +199,9 @@ def run_episode(
                     with session.quiet():
                         traffic.start_lights()
                     observer = Observer(session, network, route, ego, observer_config)
+                    if log_scene and out_dir is not None:
+                        loop.scene = SceneLog(SceneReader(session), network.path, dt,
+                                              session.time)
                     with guard.immediate():
                         driver.reset(DriverContext(
                             network=network, route=route, dt=dt, vehicle=vehicle,
@@ -234,6 +245,8 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
         command = driver.step(obs)
         loop.step_ms.append((time.perf_counter() - t0) * 1e3)
         loop.rows.append(_row(obs, command, ego, loop.step_ms[-1]))
+        if loop.scene is not None:
+            loop.scene.record(obs, command)
         if loop.metrics is not None:
             cfg = loop.metrics.config
             facts = collect_facts(session, obs, leader_range=cfg.leader_range_m,
@@ -301,6 +314,10 @@ def _row(obs: Observation, command: Command, ego: Ego, step_ms: float) -> dict[s
     if command.solver is not None:
         row["solver_success"] = command.solver.success
         row["solver_iterations"] = command.solver.iterations
+        row["solver_status"] = command.solver.status
+        row["solver_solve_ms"] = command.solver.solve_ms
+        row["solver_prep_ms"] = command.solver.prep_ms
+        row["solver_fallback"] = command.solver.fallback
     return row
 
 
@@ -340,8 +357,10 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
     if loop.signal:
         summary["signal"] = loop.signal
     if out_dir is not None:
-        # Steps first: a summary.json on disk means this run's steps are there too.
+        # Summary last: a summary.json on disk means this run's steps and scene are there too.
         write_parquet_atomic(out_dir / STEPS_FILE, steps)
+        if loop.scene is not None:
+            loop.scene.write(out_dir)
         write_text_atomic(out_dir / SUMMARY_FILE,
                           json.dumps(summary, indent=2, default=str) + "\n")
     return EpisodeResult(summary=summary, steps=steps, out_dir=out_dir)

@@ -12,8 +12,10 @@ import contextlib
 import logging
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 log = logging.getLogger(__name__)
@@ -21,7 +23,15 @@ log = logging.getLogger(__name__)
 SUMMARY_FILE = "summary.json"
 STEPS_FILE = "steps.parquet"
 SUMO_LOG_FILE = "sumo.log"
-RUN_FILES = (SUMMARY_FILE, STEPS_FILE, SUMO_LOG_FILE)
+AGENTS_FILE = "agents.parquet"
+LIGHTS_FILE = "lights.parquet"
+PLANS_FILE = "plans.npz"
+SCENE_FILE = "scene.json"
+OVERVIEW_FILE = "overview.png"
+REPLAY_FILE = "replay.gif"
+REPLAY_VIDEO_FILE = "replay.mp4"
+RUN_FILES = (SUMMARY_FILE, STEPS_FILE, SUMO_LOG_FILE, AGENTS_FILE, LIGHTS_FILE, PLANS_FILE,
+             SCENE_FILE, OVERVIEW_FILE, REPLAY_FILE, REPLAY_VIDEO_FILE)
 _TMP_SUFFIX = ".part"
 
 
@@ -52,7 +62,7 @@ def prepare_run_folder(path: Path) -> Path:
         raise RunFolderError(f"{path}: output folder: cannot write there "
                              f"({exc.strerror or exc})") from None
     earlier = [path / name for name in RUN_FILES if (path / name).exists()]
-    earlier += sorted(path.glob(f".*{_TMP_SUFFIX}"))
+    earlier += sorted(path.glob(f".*{_TMP_SUFFIX}*"))
     if earlier:
         log.warning("%s: removing the earlier run's %s", path, ", ".join(p.name for p in earlier))
     for p in earlier:
@@ -66,6 +76,24 @@ def prepare_run_folder(path: Path) -> Path:
 
 def _temporary(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}{_TMP_SUFFIX}")
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary path with ``path``'s suffix (writers that pick the format by it), renamed to
+    ``path`` when the block ends without an exception."""
+    tmp = _temporary(path).with_name(_temporary(path).name + path.suffix)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with atomic_path(path) as tmp, tmp.open("wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -28,6 +28,27 @@ class SumoStartError(RuntimeError):
     """SUMO could not be started (no display for the GUI, bad network, second simulation...)."""
 
 
+HARNESS_OPTIONS = frozenset((
+    "--net-file", "--step-length", "--seed", "--collision.check-junctions", "--collision.action",
+    "--collision.mingap-factor", "--time-to-teleport", "--pedestrian.model", "--no-step-log",
+    "--duration-log.disable", "--log", "--no-warnings", "--start", "--quit-on-end", "--delay",
+    "--configuration-file", "--remote-port"))
+"""SUMO options the session sets itself (or that would replace them all: a configuration file,
+a TraCI port); ``extra_args`` may not repeat them."""
+_ALIASES = {"-n": "--net-file", "-l": "--log", "--log-file": "--log", "-W": "--no-warnings",
+            "-c": "--configuration-file", "-S": "--start", "-Q": "--quit-on-end", "-D": "--delay"}
+
+
+def clashing_options(args: tuple[str, ...] | list[str]) -> list[str]:
+    """The options among ``args`` that the session sets itself, as written."""
+    out = []
+    for arg in args:
+        name = arg.split("=", 1)[0]
+        if name.startswith("-") and _ALIASES.get(name, name) in HARNESS_OPTIONS:
+            out.append(arg)
+    return out
+
+
 def _check_type(obj: Any, name: str, types: type | tuple[type, ...], what: str) -> None:
     value = getattr(obj, name)
     if not isinstance(value, types):
@@ -60,6 +81,10 @@ class SessionConfig:
         if not all(isinstance(a, str) for a in self.extra_args):
             raise ValueError(f"SessionConfig.extra_args must be a tuple of strings, got "
                              f"{self.extra_args!r}")
+        clash = clashing_options(self.extra_args)
+        if clash:
+            raise ValueError(f"SessionConfig.extra_args: {', '.join(clash)} set by the session "
+                             "itself (the closed loop depends on them)")
 
     def sumo_args(self) -> list[str]:
         args = [
