@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import time
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,11 @@ def add_parser(sub: Any) -> None:
                      help="use this .xodr/.net.xml instead of the scenario's network file")
     run.add_argument("--max-time", type=positive_seconds, default=None, metavar="S",
                      help="stop after S simulated seconds (default: the scenario's limit)")
+    run.add_argument("--plots", action="store_true",
+                     help="draw the overview and the replay into the output folder afterwards")
+    run.add_argument("--sumo-args", default="", metavar="'ARGS'",
+                     help="further options for SUMO, one quoted string, e.g. "
+                          "\"--fcd-output fcd.xml --device.ssm.probability 1\"")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     add_driver_options(run)
     add_verbose(run)
@@ -50,6 +56,7 @@ def command(args: argparse.Namespace) -> int:
     from udmc_sumo.experiments.run_folder import check_run_folder
     from udmc_sumo.scenario import load_scenario
 
+    sumo_args = _sumo_args(args.sumo_args)
     scenario = load_scenario(args.scenario, network_override=args.map)
     seed = scenario.seed if args.seed is None else args.seed
     out = args.out or Path("runs") / f"{scenario.name}-{args.driver}-s{seed}"
@@ -62,7 +69,7 @@ def command(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         result = run_episode(scenario, driver, seed, out_dir=out, gui=args.gui,
-                             max_time=args.max_time, progress=progress)
+                             max_time=args.max_time, progress=progress, sumo_args=sumo_args)
     finally:
         progress.done()
     s = result.summary
@@ -71,4 +78,23 @@ def command(args: argparse.Namespace) -> int:
     print(f"{scenario.name} / {args.driver} / seed {seed}: {outcome}, "
           f"{s['collisions']} collision(s); wall {time.perf_counter() - t0:.1f} s; "
           f"results in {out}")
+    if args.plots:
+        from udmc_sumo.cli.plot import make_plots
+
+        print("wrote " + ", ".join(str(p) for p in make_plots(out)))
     return 0 if s["reached_goal"] else EXIT_RUN_FAILED
+
+
+def _sumo_args(text: str) -> tuple[str, ...]:
+    """``--sumo-args``: split like a shell; options the session sets itself are refused."""
+    from udmc_sumo.sim.session import clashing_options
+
+    try:
+        args = tuple(shlex.split(text))
+    except ValueError as exc:
+        raise UsageError(f"--sumo-args: {exc}") from None
+    clash = clashing_options(args)
+    if clash:
+        raise UsageError(f"--sumo-args: {', '.join(clash)} cannot be changed: udmc-sumo sets it "
+                         "itself (the closed loop depends on it; see --seed, --out)")
+    return args
