@@ -11,7 +11,8 @@ Files in the run folder (names in ``run_folder``):
   (n, P, 6) the Driver's planned ego states, ``pred_ids`` (n, K) the ids of the predicted agents
   ('' padding) and ``pred`` (n, K, M, 3) their predicted ``[x, y, yaw]``.
 - ``scene.json``: what a figure needs to place the scene: the network file, the control period
-  and the SUMO time of episode step 0.
+  ``dt`` and ``sumo_t0``, SUMO's clock at episode step 0. SUMO's own outputs (``--fcd-output``)
+  stamp a state with the time of the step that made it: step k is at ``sumo_t0 + (k - 1) dt``.
 
 Rows are taken at the Observation's time, the state the Driver answered, like ``steps.parquet``.
 """
@@ -53,7 +54,7 @@ class SceneLog:
     dt: float
     """Control period [s]."""
     sumo_t0: float
-    """SUMO's time at episode step 0 [s] (SUMO's own outputs are stamped in it)."""
+    """SUMO's clock at episode step 0 [s]."""
     _agents: list[tuple[Any, ...]] = field(default_factory=list)
     _lights: list[tuple[int, float, str, str]] = field(default_factory=list)
     _steps: list[int] = field(default_factory=list)

@@ -33,7 +33,7 @@ class ReplayConfig:
     t_from: float = 0.0
     """First frame's time [s]; >= 0."""
     t_to: float = math.inf
-    """Last frame's time at most [s]."""
+    """Last frame's time at most [s]; >= ``t_from``."""
     follow: bool = False
     """Camera centred on the ego (``view_m`` wide) instead of the whole path."""
     stride: int = 2
@@ -50,8 +50,8 @@ class ReplayConfig:
         if not isinstance(self.size_px, int) or self.size_px < 100:
             raise ValueError(f"ReplayConfig.size_px must be an integer >= 100, got "
                              f"{self.size_px!r}")
-        if not self.t_to > self.t_from:
-            raise ValueError(f"ReplayConfig: t_to ({self.t_to}) must be after t_from "
+        if not self.t_to >= self.t_from:  # equal: one frame
+            raise ValueError(f"ReplayConfig: t_to ({self.t_to}) must not be before t_from "
                              f"({self.t_from})")
 
 
