@@ -86,6 +86,10 @@ class _Scene:
         self.lights = {int(k): dict(zip(g["tls_id"], g["state"], strict=True))
                        for k, g in run.lights.groupby("step")}
         self.plan_row = {int(s): i for i, s in enumerate(run.plans["step"])}
+        # The ego's own state: SUMO reports a moved ego's speed capped at its type's maximum.
+        self.ego_speed = dict(zip(run.steps["step"].astype(int), np.hypot(
+            run.steps["vx"].to_numpy(dtype=float), run.steps["vy"].to_numpy(dtype=float)),
+            strict=True))
         self.stop_lines = list(run.network.stop_lines)
         self.boxes = PolyCollection([], zorder=12, edgecolors="black", linewidths=0.6)
         ax.add_collection(self.boxes)
@@ -95,6 +99,9 @@ class _Scene:
             segs.append([(sl.xy[0] - nx, sl.xy[1] - ny), (sl.xy[0] + nx, sl.xy[1] + ny)])
         self.signals = LineCollection(segs, linewidths=3.0, zorder=11)
         ax.add_collection(self.signals)
+        # A pedestrian's box is a few pixels: a ring around it shows where it is.
+        (self.persons,) = ax.plot([], [], "o", ms=9, mfc="none", mec=KIND_COLOUR["person"],
+                                  mew=1.8, zorder=12, label="pedestrian")
         (self.plan,) = ax.plot([], [], "o-", color=PLAN_COLOUR, ms=3.5, lw=1.0, mec="black",
                                mew=0.3, zorder=13, label="planned (ego)")
         (self.pred,) = ax.plot([], [], "o", color=PREDICTION_COLOUR, ms=3.5, mec="black",
@@ -119,6 +126,8 @@ class _Scene:
         self.signals.set_color([LIGHT_COLOUR.get(
             states.get(sl.tls_id, "")[sl.link_index:sl.link_index + 1], "none")
             for sl in self.stop_lines])
+        person = (rows["kind"] == "person").to_numpy()
+        self.persons.set_data(cols[0][person], cols[1][person])
         i = self.plan_row.get(step)
         plans = self.run.plans
         if i is None:
@@ -129,8 +138,7 @@ class _Scene:
             self.plan.set_data(planned[:, 0], planned[:, 1])
             pred = plans["pred"][i].reshape(-1, 3)
             self.pred.set_data(pred[:, 0], pred[:, 1])
-        ego = rows[rows["kind"] == "ego"]
-        speed = float(ego["speed"].iloc[0]) * 3.6 if not ego.empty else math.nan
+        speed = self.ego_speed.get(step, math.nan) * 3.6
         self.text.set_text(f"t = {step * self.run.dt:6.2f} s   ego {speed:5.1f} km/h   "
                            f"{int((rows['kind'] == 'vehicle').sum())} vehicles, "
                            f"{int((rows['kind'] == 'person').sum())} persons")
