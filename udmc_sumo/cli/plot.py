@@ -62,7 +62,7 @@ def make_plots(run: Path) -> list[Path]:
 
     try:
         return [write_overview(run), *write_replay(run, ReplayConfig(follow=True))]
-    except (RunDataError, ValueError) as exc:
+    except RunDataError as exc:
         raise UsageError(str(exc)) from None
 
 
