@@ -128,6 +128,18 @@ def _exit_code(argv: list[str]) -> int:
 
 
 @pytest.mark.slow
+def test_a_run_without_steps_has_no_overview(run: Path, tmp_path: Path) -> None:
+    """E.g. interrupted while the driver was set up."""
+    import pandas as pd
+
+    shutil.copytree(run, tmp_path / "run")
+    steps = tmp_path / "run" / "steps.parquet"
+    pd.read_parquet(steps).iloc[:0].to_parquet(steps)
+    with pytest.raises(RunDataError, match="no steps to draw"):
+        write_overview(tmp_path / "run")
+
+
+@pytest.mark.slow
 def test_animate_outside_the_run_is_a_one_line_error(run: Path,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["animate", str(run), "--from", "30"]) == 2

@@ -14,7 +14,7 @@ import pandas as pd
 from udmc_sumo.experiments.run_folder import OVERVIEW_FILE
 from udmc_sumo.viz.figure import pyplot, save_png
 from udmc_sumo.viz.map_layer import box_around, draw_map, set_view
-from udmc_sumo.viz.run_data import RunData
+from udmc_sumo.viz.run_data import RunData, RunDataError
 
 log = logging.getLogger(__name__)
 
@@ -132,6 +132,9 @@ def _signal_panels(axes: list[Any], run: RunData) -> None:
 def write_overview(folder: Path) -> Path:
     """Draw the run in ``folder`` into ``folder/overview.png`` and return its path."""
     run = RunData.load(folder)
+    if run.steps.empty:
+        raise RunDataError(f"{folder}: the run has no steps to draw (it ended by "
+                           f"{run.summary.get('end_reason')} before its first step)")
     plt = pyplot()
     fig = plt.figure(figsize=SIZE_IN, layout="constrained")
     grid = fig.add_gridspec(6, 2, width_ratios=(1.15, 1.0))
