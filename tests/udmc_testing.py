@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from udmc_sumo.angles import wrap_angle
+from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.maps.lane_graph import Waypoint
 from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import Observation
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import Scenario
 
@@ -63,3 +66,30 @@ def hold_red(scenario: Scenario, seconds: float) -> Scenario:
     assert light.phases[0][0] == "red", light
     phases = ((light.phases[0][0], seconds), *light.phases[1:])
     return replace(scenario, lights=(replace(light, phases=phases), *scenario.lights[1:]))
+
+
+class ScriptedControl:
+    """A moved-mode Driver that plays back a fixed control and records what it saw."""
+
+    name = "scripted"
+    ego_mode = EgoMode.MOVED
+
+    def __init__(self, control_at: Callable[[float], tuple[float, float]]) -> None:
+        self.control_at = control_at
+        self.seen: list[Observation] = []
+
+    def reset(self, context: DriverContext) -> None:
+        self.context = context
+
+    def step(self, observation: Observation) -> Command:
+        self.seen.append(observation)
+        return Command(control=np.asarray(self.control_at(observation.time), dtype=float))
+
+
+class Exploding(ScriptedControl):
+    """Fails at its tenth step, to test what a failed run leaves behind."""
+
+    def step(self, observation: Observation) -> Command:
+        if observation.step >= 10:
+            raise RuntimeError("boom")
+        return super().step(observation)

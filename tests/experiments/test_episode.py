@@ -10,42 +10,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from udmc_testing import Exploding, ScriptedControl
 
-from udmc_sumo.driver import Command, DriverContext, EgoMode
+from udmc_sumo.driver import EgoMode
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
-from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import Point, ScenarioError, VehicleSpec, load_scenario
 from udmc_sumo.vehicle import VehicleParams, rollout_numpy
 
 pytestmark = pytest.mark.slow  # closed-loop SUMO runs
 
 BUILTIN = ["ml_acc", "roundabout", "sig_inter", "mix_t_u"]
-
-
-class ScriptedControl:
-    """A moved-mode Driver that plays back a fixed control and records what it saw."""
-
-    name = "scripted"
-    ego_mode = EgoMode.MOVED
-
-    def __init__(self, control_at: callable) -> None:
-        self.control_at = control_at
-        self.seen: list[Observation] = []
-
-    def reset(self, context: DriverContext) -> None:
-        self.context = context
-
-    def step(self, observation: Observation) -> Command:
-        self.seen.append(observation)
-        return Command(control=np.asarray(self.control_at(observation.time), dtype=float))
-
-
-class Exploding(ScriptedControl):
-    def step(self, observation: Observation) -> Command:
-        if observation.step >= 10:
-            raise RuntimeError("boom")
-        return super().step(observation)
 
 
 @pytest.mark.parametrize("name", BUILTIN)

@@ -30,6 +30,29 @@ class SumoStartError(RuntimeError):
     """SUMO could not be started (no display for the GUI, bad network, second simulation...)."""
 
 
+HARNESS_OPTIONS = frozenset((
+    "--net-file", "--step-length", "--seed", "--collision.check-junctions", "--collision.action",
+    "--collision.mingap-factor", "--time-to-teleport", "--time-to-teleport.remove",
+    "--additional-files", "--pedestrian.model", "--no-step-log",
+    "--duration-log.disable", "--log", "--no-warnings", "--start", "--quit-on-end", "--delay",
+    "--configuration-file", "--remote-port"))
+"""SUMO options the session sets itself (or that would replace them all: a configuration file,
+a TraCI port); ``extra_args`` may not repeat them."""
+_ALIASES = {"-n": "--net-file", "-a": "--additional-files", "-l": "--log", "--log-file": "--log",
+            "-W": "--no-warnings", "-c": "--configuration-file", "-S": "--start",
+            "-Q": "--quit-on-end", "-D": "--delay"}
+
+
+def clashing_options(args: tuple[str, ...] | list[str]) -> list[str]:
+    """The options among ``args`` that the session sets itself, as written."""
+    out = []
+    for arg in args:
+        name = arg.split("=", 1)[0]
+        if name.startswith("-") and _ALIASES.get(name, name) in HARNESS_OPTIONS:
+            out.append(arg)
+    return out
+
+
 def _check_type(obj: Any, name: str, types: type | tuple[type, ...], what: str) -> None:
     value = getattr(obj, name)
     if not isinstance(value, types):
@@ -79,6 +102,10 @@ class SessionConfig:
         _check_type(self, "log_file", (Path, type(None)), "a pathlib.Path or None")
         _check_strings(self, "jam_exempt_types")
         _check_strings(self, "extra_args")
+        clash = clashing_options(self.extra_args)
+        if clash:
+            raise ValueError(f"SessionConfig.extra_args: {', '.join(clash)} set by the session "
+                             "itself (the closed loop depends on them)")
 
     def _jam_args(self) -> list[str]:
         """SUMO's gridlock handling: remove, never teleport, so no car reappears elsewhere."""
