@@ -33,10 +33,28 @@ def _udmc(**options: Any) -> Driver:
     return UDMCDriver(UdmcConfig(ocp=ocp, rules=rules, **rest))
 
 
+def _fsm(**options: Any) -> Driver:
+    """Options name fields of ``FsmConfig`` (``time_gap``... go in ``gap=TimeGap(...)``)."""
+    from udmc_sumo.baselines.fsm import FsmConfig, FsmDriver
+
+    return FsmDriver(FsmConfig(**options))
+
+
+def _rss(**options: Any) -> Driver:
+    """Options name fields of ``FsmConfig``; ``gap`` defaults to ``RssGap()``."""
+    from udmc_sumo.baselines.fsm import FsmConfig
+    from udmc_sumo.baselines.rss import RssDriver, RssGap
+
+    options.setdefault("gap", RssGap())
+    return RssDriver(FsmConfig(**options))
+
+
 # name -> (factory, one-line description); factories import lazily so that listing is cheap.
 DRIVERS: dict[str, tuple[Callable[..., Driver], str]] = {
     "sumo": (_sumo, "SUMO's own car-following and lane-change models (reference autopilot)"),
     "udmc": (_udmc, "UDMC: one nonlinear MPC with potential fields (the paper's method)"),
+    "fsm": (_fsm, "rule-based state machine with PID trackers (the paper's FSM baseline)"),
+    "rss": (_rss, "the fsm driver with RSS safe distances (the paper's RSS baseline)"),
 }
 
 
