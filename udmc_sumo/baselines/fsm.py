@@ -115,6 +115,9 @@ class FsmConfig:
     """A leader slower than this fraction of the target speed blocks the ego [-]."""
     lane_change_length: float = 40.0
     """A lane change needs the path on one lane for at least this long ahead [m]."""
+    return_distance: float = 20.0
+    """Off the path's lane, the ego is back in it this far before the path's next junction or
+    lane change, or waits there for a gap [m]."""
     return_clearance: float = 10.0
     """Back into the path's lane when it is free this far beyond the safe gap [m]."""
     stop_margin: float = 1.0
@@ -139,8 +142,9 @@ class FsmConfig:
             raise ValueError(f"{type(self).__name__}.gap must be a GapPolicy (TimeGap, RssGap), "
                              f"got {self.gap!r}")
         check_positive(self, ("comfort_decel", "a_lat_max", "gap_gain", "lookahead",
-                              "look_behind", "lane_change_length", "yellow_decel",
-                              "pedestrian_radius"), ("return_clearance", "stop_margin"))
+                              "look_behind", "lane_change_length", "return_distance",
+                              "yellow_decel", "pedestrian_radius"),
+                       ("return_clearance", "stop_margin"))
         check_range(self, "blocked_ratio", 0.0, 1.0)
         if not isinstance(self.lane_change, bool):
             raise ValueError(f"{type(self).__name__}.lane_change must be True or False, "
@@ -221,11 +225,22 @@ class FsmDriver:
                               cfg.pedestrian_radius, front, cfg.stop_margin, cfg.pedestrian_stop)
         if ped is not None:
             stops.append(ped.stop_s)
+        if self.r_target != 0.0:
+            # Off the path's lane: back in it before the next junction or lane change of the
+            # path, waiting for a gap there if need be.
+            back = self._stretch_end(s) - cfg.return_distance
+            stops.append(max(back - front - cfg.stop_margin, s))
         entry = self.junctions.wait_at(obs.time, obs.vehicles(), obs.lights, s, v, front,
                                        self.context.target_speed, cfg.stop_margin)
         if entry is not None:
             stops.append(max(entry - front - cfg.stop_margin, s))
         return min(stops)
+
+    def _stretch_end(self, s: float) -> float:
+        """Where the path next enters a junction or changes lanes after ``s`` [m]."""
+        starts = [a for a, _, _ in self.path.junction_spans if a > s]
+        starts += [a for a, _ in self.path.lane_change_spans if a > s]
+        return min(starts, default=self.path.end_s)
 
     def _stop(self, obs: Observation, s: float, v: float, width: float) -> Decision:
         """The speed from which the ego stops at the nearest stop with ``comfort_decel``, and the
@@ -301,8 +316,9 @@ class FsmDriver:
                    vehicles: tuple[PathAgent, ...]) -> None:
         """Start a lane change round a slow leader, or go back to the path's lane."""
         cfg = self.config
-        clear_stretch = (self.path.on_one_lane(s, s + cfg.lane_change_length)
-                         and not self.path.in_junction(s))
+        clear_stretch = self._stretch_end(s) - s > (cfg.lane_change_length
+                                                    + cfg.return_distance) and not (
+            self.path.in_junction(s))
         if self.r_target != 0.0:
             must_return = not clear_stretch
             if (must_return or self._lane_is_free(s, v, width, vehicles)) and self._gap_free(

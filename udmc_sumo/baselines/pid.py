@@ -18,6 +18,9 @@ from udmc_sumo.checks import check_positive, check_range
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.vehicle import VehicleParams
 
+HEADING_LOOKAHEAD_S = 0.15
+"""The heading error and the curvature feed-forward are taken this far ahead [s]."""
+
 
 @dataclass(frozen=True)
 class PidGains:
@@ -73,10 +76,16 @@ class Pid:
 
     def reset(self) -> None:
         self._integral = 0.0
+        self._before = 0.0
         self._last: float | None = None
+
+    def hold_integral(self) -> None:
+        """Take back the last step's integration: the output saturated (anti wind-up)."""
+        self._integral = self._before
 
     def __call__(self, error: float) -> float:
         g = self.gains
+        self._before = self._integral
         if g.ki > 0:
             self._integral = min(max(self._integral + g.ki * error * self.dt, -g.i_limit),
                                  g.i_limit)
@@ -103,16 +112,19 @@ class PathTrackers:
         """Steering [rad] that brings the ego at path position ``s`` [m], offset ``r`` [m] and
         heading ``yaw`` [rad] to the offset ``r_target`` [m]."""
         cfg = self.config
-        # Look ahead a little with speed: the heading of the path where the ego will be.
-        s_ahead = s + 0.3 * max(speed, 0.0) * 0.5
+        # The path's heading and curvature where the ego will be a moment later.
+        s_ahead = s + HEADING_LOOKAHEAD_S * max(speed, 0.0)
         heading_error = _wrap(yaw - float(self.path.heading_at(s_ahead)))
         wheelbase = self.vehicle.lf + self.vehicle.lr
         feed_forward = math.atan(wheelbase * float(self.path.curvature(s_ahead)))
         # Left positive: too far left (r > r_target) or heading left of the path steers right.
         delta = (feed_forward - self.lateral(r - r_target) - cfg.heading_gain * heading_error)
         step = cfg.ddelta_max
-        delta = min(max(delta, self._delta - step, -cfg.delta_max), self._delta + step,
-                    cfg.delta_max)
+        limited = min(max(delta, self._delta - step, -cfg.delta_max), self._delta + step,
+                      cfg.delta_max)
+        if limited != delta:
+            self.lateral.hold_integral()
+        delta = limited
         self._delta = delta
         return delta
 
@@ -124,4 +136,6 @@ class PathTrackers:
         if v_desired <= 0.0 and speed < 0.3:
             self.longitudinal.reset()  # standing: hold, with no integral left to creep on
             a = min(a, 0.0)
+        if not cfg.a_min <= a <= cfg.a_max:
+            self.longitudinal.hold_integral()
         return min(max(a, cfg.a_min), cfg.a_max)
