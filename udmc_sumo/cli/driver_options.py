@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 
 from udmc_sumo.cli.common import UsageError
+from udmc_sumo.drivers import UDMC_PRESETS
 
 
 def add_driver_options(parser: argparse.ArgumentParser) -> None:
     udmc = parser.add_argument_group("udmc driver options")
+    udmc.add_argument("--preset", choices=UDMC_PRESETS, default=None,
+                      help="tuned: UDMC as shipped (default); paper: the paper's method alone, "
+                           "every rule it does not have off, the TTC between centres")
     udmc.add_argument("--predictor", choices=("igpr", "cv", "ctrv", "none"), default=None,
                       help="motion predictor of surrounding agents (default: igpr)")
     udmc.add_argument("--no-prediction", action="store_true",
@@ -28,6 +32,8 @@ def add_driver_options(parser: argparse.ArgumentParser) -> None:
 def driver_options(args: argparse.Namespace) -> dict[str, object]:
     """Driver options given on the command line (only those the user set)."""
     opts: dict[str, object] = {}
+    if args.preset is not None:
+        opts["preset"] = args.preset
     if args.no_prediction and args.predictor not in (None, "none"):
         raise UsageError("--no-prediction contradicts --predictor " + args.predictor)
     if args.no_prediction:

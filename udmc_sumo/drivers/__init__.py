@@ -16,19 +16,32 @@ def _sumo(**options: Any) -> Driver:
     return SumoDriver()
 
 
-def _udmc(**options: Any) -> Driver:
-    """Options name fields of ``OcpConfig`` (``vehicle_shape``, ``use_ttc``, ``solver``),
-    ``RulesConfig`` (``right_of_way=None``, ...) or ``UdmcConfig`` (``predictor``, ...)."""
-    from dataclasses import fields
+UDMC_PRESETS = ("tuned", "paper")
+"""``tuned``: UDMC as shipped, with the rules the paper does not have (``control.rules``);
+``paper``: the paper's method alone, every such rule off (``RulesConfig.paper()``: no reference
+stops, no right of way, followers seen, no TTC overtaking bias, no wheel F_NR, the TTC between
+centres, no curve cap), with Table II's field parameters (``PotentialConfig()``)."""
+
+
+def _udmc(preset: str = "tuned", **options: Any) -> Driver:
+    """``preset`` is one of ``UDMC_PRESETS``; options name fields of ``OcpConfig``
+    (``vehicle_shape``, ``use_ttc``, ``solver``), ``RulesConfig`` (``right_of_way=None``, ...)
+    or ``UdmcConfig`` (``predictor``, ...), and override the preset's."""
+    from dataclasses import fields, replace
 
     from udmc_sumo.control.ocp import OcpConfig
+    from udmc_sumo.control.potentials.config import PotentialConfig
     from udmc_sumo.control.rules.switches import RulesConfig
     from udmc_sumo.control.udmc import UdmcConfig, UDMCDriver
 
+    if preset not in UDMC_PRESETS:
+        raise ValueError(f"unknown preset {preset!r} (known: {', '.join(UDMC_PRESETS)})")
     ocp_keys = {"vehicle_shape", "use_ttc", "solver"}
     rule_keys = {f.name for f in fields(RulesConfig)}
-    ocp = OcpConfig(**{k: v for k, v in options.items() if k in ocp_keys})
-    rules = RulesConfig(**{k: v for k, v in options.items() if k in rule_keys})
+    ocp = OcpConfig(potentials=PotentialConfig(),
+                    **{k: v for k, v in options.items() if k in ocp_keys})
+    base = RulesConfig.paper() if preset == "paper" else RulesConfig()
+    rules = replace(base, **{k: v for k, v in options.items() if k in rule_keys})
     rest = {k: v for k, v in options.items() if k not in ocp_keys | rule_keys}
     return UDMCDriver(UdmcConfig(ocp=ocp, rules=rules, **rest))
 
@@ -59,10 +72,13 @@ DRIVERS: dict[str, tuple[Callable[..., Driver], str]] = {
 
 
 def make_driver(name: str, **options: Any) -> Driver:
-    """A Driver by name; ``options`` go to its configuration (e.g. ``predictor="cv"``)."""
+    """A Driver by name; ``options`` go to its configuration (e.g. ``predictor="cv"``) and are
+    kept as its ``options`` (``drivers.variants`` labels the run by them)."""
     if name not in DRIVERS:
         raise ValueError(f"unknown driver '{name}' (known: {', '.join(DRIVERS)})")
     try:
-        return DRIVERS[name][0](**options)
+        driver = DRIVERS[name][0](**options)
     except TypeError as exc:
         raise ValueError(f"driver '{name}': {exc}") from None
+    driver.options = dict(options)  # type: ignore[attr-defined]
+    return driver

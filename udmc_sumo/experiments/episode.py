@@ -24,6 +24,7 @@ import pandas as pd
 
 from udmc_sumo import __version__
 from udmc_sumo.driver import Command, Driver, DriverContext
+from udmc_sumo.experiments.provenance import provenance
 from udmc_sumo.experiments.run_folder import (
     STEPS_FILE,
     SUMMARY_FILE,
@@ -312,7 +313,7 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
     reached = loop.end_reason == "goal"
     summary: dict[str, Any] = {
         "scenario": scenario.name, "driver": driver.name, "seed": seed,
-        "version": __version__,
+        "version": __version__, **provenance(scenario, driver),
         "reached_goal": reached, "end_reason": loop.end_reason,
         "travel_time_s": round(sim_time, 4) if reached else None,
         "sim_time_s": round(sim_time, 4), "steps": len(loop.rows),
