@@ -1,17 +1,21 @@
 """Many episodes' ``summary.json`` -> one table in the layout of the paper's Table III.
 
 ``summaries_frame`` reads the files (one numeric row per episode); ``summaries_table`` groups
-them by method (the Driver) and scenario into the paper's columns:
+them by method (the Driver's variant, e.g. ``udmc``, ``udmc[paper]``, ``udmc[no_ttc]``; the
+Driver's name for summaries that predate variants) and scenario into the paper's columns:
 
 =========================  ===============================================================
-Method, Scenario           the Driver's name; the scenario's display name (``ML-ACC``, ...)
+Method, Scenario           the variant; the scenario's display name (``ML-ACC``, ...)
+Success                    x/N: episodes that reached the goal with no collision and no rule
+                           violation, of all N in the group; one that ended on the time limit
+                           (or by an error) is a failure
 Comp. Time (ms)            mean ± standard deviation of the Driver's wall time per step, over
                            all steps of all episodes of the group (pooled)
 Col., TRV, IB              collisions, traffic rule violations, impolite events (totals)
-TTC < 1.5 s (s) (valid %)  time with TTC below the threshold and the share of steps with a
-                           leader, both averaged over the episodes
-Travel Time (s)            mean over the episodes that reached the goal; ``n/a`` if none did
-Runs                       episodes in the group (not in the paper, which has one each)
+TTC < 1.5 s (s) (valid %)  time with TTC below the threshold, mean ± sd over the episodes, and
+                           the share of steps with a leader, averaged
+Travel Time (s)            mean ± sd over the episodes that reached the goal only (``n/a`` if
+                           none did): a failed episode has no travel time, Success shows it
 =========================  ===============================================================
 
 ``to_markdown`` formats such a table as a Markdown pipe table (no extra dependency).
@@ -32,12 +36,12 @@ SCENARIO_NAMES = {"ml_acc": "ML-ACC", "roundabout": "Roundabout", "sig_inter": "
                   "mix_t_u": "Mix-T-U"}
 """Display names of the paper's four scenarios, in the paper's order."""
 
-COLUMNS = ("Method", "Scenario", "Comp. Time (ms)", "Col.", "TRV", "IB",
-           "TTC < 1.5 s (s) (valid %)", "Travel Time (s)", "Runs")
+COLUMNS = ("Method", "Scenario", "Success", "Comp. Time (ms)", "Col.", "TRV", "IB",
+           "TTC < 1.5 s (s) (valid %)", "Travel Time (s)")
 
-_FIELDS = ("scenario", "driver", "seed", "reached_goal", "end_reason", "travel_time_s", "steps",
-           "collisions", "rule_violations", "impolite", "ttc_alarm_s", "ttc_valid_fraction",
-           "step_ms_mean", "step_ms_std", "metric_steps")
+_FIELDS = ("scenario", "driver", "variant", "seed", "reached_goal", "end_reason",
+           "travel_time_s", "steps", "collisions", "rule_violations", "impolite", "ttc_alarm_s",
+           "ttc_valid_fraction", "step_ms_mean", "step_ms_std", "metric_steps")
 
 
 def summary_files(paths_or_dirs: Iterable[Path | str]) -> list[Path]:
@@ -60,6 +64,7 @@ def summaries_frame(paths_or_dirs: Iterable[Path | str]) -> pd.DataFrame:
         data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
         rows.append({**{k: data.get(k) for k in _FIELDS}, "path": str(path)})
     frame = pd.DataFrame(rows, columns=[*_FIELDS, "path"])
+    frame["variant"] = frame["variant"].fillna(frame["driver"])
     for col in ("travel_time_s", "steps", "collisions", "rule_violations", "impolite",
                 "ttc_alarm_s", "ttc_valid_fraction", "step_ms_mean", "step_ms_std",
                 "metric_steps"):
@@ -90,32 +95,46 @@ def _count(values: pd.Series) -> str:
     return "?" if values.isna().all() else str(int(values.sum()))
 
 
+def _mean_sd(values: pd.Series) -> str:
+    v = values.dropna()
+    if v.empty:
+        return "n/a"
+    sd = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    return f"{v.mean():.2f} ± {sd:.2f}"
+
+
+def _successes(g: pd.DataFrame) -> int:
+    """Episodes that reached the goal with a known zero of collisions and rule violations."""
+    ok = g["reached_goal"].eq(True) & g["collisions"].eq(0) & g["rule_violations"].eq(0)
+    return int(ok.sum())
+
+
 def summaries_table(paths_or_dirs: Iterable[Path | str]) -> pd.DataFrame:
     """The Table III layout (module docstring), one row per (method, scenario), as strings."""
     frame = summaries_frame(paths_or_dirs)
     out = []
     if frame.empty:
         return pd.DataFrame(columns=list(COLUMNS))
-    groups = frame.groupby(["driver", "scenario"], sort=False)
+    groups = frame.groupby(["variant", "scenario"], sort=False)
     keys = sorted(groups.groups, key=lambda k: (str(k[0]), *_scenario_order(str(k[1]))))
-    for driver, scenario in keys:
-        g = groups.get_group((driver, scenario))
+    for variant, scenario in keys:
+        g = groups.get_group((variant, scenario))
         counts = g["metric_steps"].fillna(g["steps"]).fillna(0).to_numpy(dtype=float)
         mean, sd = _pooled(g["step_ms_mean"].to_numpy(dtype=float),
                            g["step_ms_std"].to_numpy(dtype=float), counts)
-        alarm, valid = g["ttc_alarm_s"].mean(), g["ttc_valid_fraction"].mean()
-        reached = g.loc[g["reached_goal"].eq(True), "travel_time_s"].dropna()
+        alarm, valid = _mean_sd(g["ttc_alarm_s"]), g["ttc_valid_fraction"].mean()
+        reached = g.loc[g["reached_goal"].eq(True), "travel_time_s"]
         out.append({
-            "Method": str(driver),
+            "Method": str(variant),
             "Scenario": SCENARIO_NAMES.get(str(scenario), str(scenario)),
+            "Success": f"{_successes(g)}/{len(g)}",
             "Comp. Time (ms)": "n/a" if math.isnan(mean) else f"{mean:.2f} ± {sd:.2f}",
             "Col.": _count(g["collisions"]),
             "TRV": _count(g["rule_violations"]),
             "IB": _count(g["impolite"]),
-            "TTC < 1.5 s (s) (valid %)": "n/a" if math.isnan(alarm) else
-            f"{alarm:.2f} ({100.0 * valid:.1f}%)",
-            "Travel Time (s)": f"{reached.mean():.2f}" if len(reached) else "n/a",
-            "Runs": str(len(g)),
+            "TTC < 1.5 s (s) (valid %)": "n/a" if alarm == "n/a" else
+            f"{alarm} ({100.0 * valid:.1f}%)",
+            "Travel Time (s)": _mean_sd(reached),
         })
     return pd.DataFrame(out, columns=list(COLUMNS))
 
