@@ -63,9 +63,13 @@ class UdmcConfig:
 
     ocp: OcpConfig = field(default_factory=OcpConfig)
     speed_profile: SpeedProfileConfig = field(
-        default_factory=lambda: SpeedProfileConfig(d_max=2.0))
+        default_factory=lambda: SpeedProfileConfig(d_max=2.0, a_lat_max=3.0))
     """Reference speed profile; stops (goal, red light) are planned at 2 m/s^2, so that the
-    OCP, which follows the reference with some lag, never has to brake hard at the end."""
+    OCP, which follows the reference with some lag, never has to brake hard at the end. Curves
+    are taken at up to 3 m/s^2 laterally: at 2 m/s^2 the curve cap held the ego at 5-7 m/s
+    round Town03's roundabout and Mix-T-U's long bend, 1.2 to 2.6 s slower than at 3 m/s^2
+    (the paper's runs drove the ring at about 5 m/s^2); 3.5 m/s^2 took the built-in U-turn too
+    fast and left the route."""
     predictor: str = "igpr"
     """Motion predictor of surrounding agents: ``igpr``, ``cv``, ``ctrv`` or ``none``."""
     uncertainty_aware: bool = False
