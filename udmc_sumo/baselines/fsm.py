@@ -190,14 +190,14 @@ class FsmDriver:
         vehicles = on_path(self.path, obs.vehicles(), s, cfg.look_behind, cfg.lookahead)
         self._plan_lane(obs, s, r, v, width, vehicles)
         decision = min((self._cruise(s), self._stop(obs, s, v, width),
-                        self._follow(s, r, v, width, vehicles)),
+                        self._follow(s, r, v, vehicles)),
                        key=lambda d: (math.inf if d is None else d.v_desired))
         if decision is None:  # cruise always applies; kept for the type checker
             raise RuntimeError("no behaviour applies")
         self.state = (BehaviourState.CHANGE_LANE if decision.state is BehaviourState.CRUISE
                       and abs(r - self.r_target) > LANE_CHANGE_DONE_M else decision.state)
         a = self.trackers.acceleration(v, decision.v_desired, decision.a_feed_forward)
-        a = self._respond(a, s, r, v, width, vehicles)
+        a = self._respond(a, s, r, v, vehicles)
         delta = self.trackers.steering(s, r, float(obs.ego[2]), v, self.r_target)
         return Command(control=np.array([a, delta]))
 
@@ -251,8 +251,7 @@ class FsmDriver:
         a_ff = -min(v * v / (2.0 * max(dist, 0.1)), -self.config.pid.a_min) if v > v_des else 0.0
         return Decision(BehaviourState.STOP, v_des, a_ff)
 
-    def _leader(self, s: float, r: float, width: float, vehicles: tuple[PathAgent, ...]
-                ) -> PathAgent | None:
+    def _leader(self, s: float, r: float, vehicles: tuple[PathAgent, ...]) -> PathAgent | None:
         """The nearest vehicle ahead in the corridor of the ego's offset and, while changing
         lanes, of the target offset."""
         margin = self.config.gap.lateral(0.0, 0.0)
@@ -263,9 +262,9 @@ class FsmDriver:
                  and any(in_corridor(a, c, half) for c in centres)]
         return min(ahead, key=lambda a: a.s, default=None)
 
-    def _follow(self, s: float, r: float, v: float, width: float,
-                vehicles: tuple[PathAgent, ...]) -> Decision | None:
-        leader = self._leader(s, r, width, vehicles)
+    def _follow(self, s: float, r: float, v: float, vehicles: tuple[PathAgent, ...]
+                ) -> Decision | None:
+        leader = self._leader(s, r, vehicles)
         if leader is None:
             return None
         cfg = self.config
@@ -281,10 +280,10 @@ class FsmDriver:
         a_ff = min(leader.agent.accel, 0.0) if v_des > 0 else 0.0
         return Decision(BehaviourState.FOLLOW, v_des, a_ff)
 
-    def _respond(self, a: float, s: float, r: float, v: float, width: float,
+    def _respond(self, a: float, s: float, r: float, v: float,
                  vehicles: tuple[PathAgent, ...]) -> float:
         """The gap policy's proper response to a leader closer than safe (RSS), if it has one."""
-        leader = self._leader(s, r, width, vehicles)
+        leader = self._leader(s, r, vehicles)
         if leader is None:
             return a
         gap = leader.gap_ahead_of(s, self.context.vehicle.length)
@@ -299,7 +298,9 @@ class FsmDriver:
         """No vehicle in the lane at offset ``r_lane`` closer than safe, ahead or behind."""
         policy, length = self.config.gap, self.context.vehicle.length
         for a in vehicles:
-            half = 0.5 * self.context.vehicle.width + policy.lateral(0.0, a.v_lateral)
+            # Its lateral speed towards the lane at r_lane (RSS's lateral distance grows with it).
+            towards = -a.v_lateral if a.r > r_lane else a.v_lateral
+            half = 0.5 * self.context.vehicle.width + policy.lateral(0.0, towards)
             if not in_corridor(a, r_lane, min(half, 0.5 * width)):
                 continue
             ahead = a.gap_ahead_of(s, length)
@@ -327,7 +328,7 @@ class FsmDriver:
             return
         if not cfg.lane_change or not clear_stretch or obs.lane is None:
             return
-        leader = self._leader(s, r, width, vehicles)
+        leader = self._leader(s, r, vehicles)
         v_top = self.context.target_speed
         if leader is None or leader.v_along >= cfg.blocked_ratio * v_top:
             return
@@ -341,7 +342,7 @@ class FsmDriver:
                 continue
             target = side * width
             if self._gap_free(s, v, target, width, vehicles) and self._faster_there(
-                    s, target, width, leader, vehicles):
+                    s, target, leader, vehicles):
                 self.r_target = target
                 return
 
@@ -350,7 +351,7 @@ class FsmDriver:
         return self._gap_free(s, v, 0.0, width, vehicles,
                               extra_ahead=self.config.return_clearance)
 
-    def _faster_there(self, s: float, r_lane: float, width: float, leader: PathAgent,
+    def _faster_there(self, s: float, r_lane: float, leader: PathAgent,
                       vehicles: tuple[PathAgent, ...]) -> bool:
         """The lane at ``r_lane`` moves faster than ``leader`` (no slower car ahead in it)."""
         half = 0.5 * self.context.vehicle.width
