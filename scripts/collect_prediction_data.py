@@ -65,14 +65,26 @@ DENSITY: dict[str, tuple[int, int]] = {
     "Town01": (50, 40), "Town03": (70, 40), "Town04": (90, 40), "Town10HD": (55, 40),
 }
 
-# Vehicle types: SUMO's default car (what the scenarios' traffic uses) and variations, so the
-# data hold brisk and calm drivers and longer vehicles. (id, weight, attributes)
-VEHICLE_TYPES: tuple[tuple[str, float, dict[str, float]], ...] = (
-    ("pred_default", 0.5, {}),
-    ("pred_brisk", 0.2, {"accel": 3.5, "decel": 6.0, "imperfection": 0.2, "speedFactor": 1.1}),
-    ("pred_calm", 0.2, {"accel": 1.8, "decel": 3.5, "imperfection": 0.7, "speedFactor": 0.9}),
-    ("pred_long", 0.1, {"accel": 1.5, "decel": 4.0, "length": 7.5, "speedFactor": 0.85}),
+# Vehicle types: SUMO's default car (what the scenarios' traffic uses) and varied behaviour, so
+# the model learns from more than one idealised driver: the car-following models Krauss, IDM and
+# EIDM, driver imperfection (sigma), a spread of desired speeds (speedDev) and longer vehicles.
+# (id, weight, vType attributes); written to an additional file that every run loads.
+VEHICLE_TYPES: tuple[tuple[str, float, dict[str, str]], ...] = (
+    ("pred_default", 0.25, {}),
+    ("pred_krauss_brisk", 0.12, {"accel": "3.5", "decel": "6.0", "sigma": "0.2",
+                                 "speedFactor": "normc(1.1,0.15,0.7,1.5)"}),
+    ("pred_krauss_erratic", 0.12, {"accel": "2.2", "decel": "4.0", "sigma": "0.9",
+                                   "speedFactor": "normc(0.95,0.2,0.6,1.4)"}),
+    ("pred_idm", 0.18, {"carFollowModel": "IDM", "accel": "1.8", "decel": "3.5", "tau": "1.2",
+                        "speedFactor": "normc(1.0,0.15,0.7,1.4)"}),
+    ("pred_eidm", 0.18, {"carFollowModel": "EIDM", "accel": "2.4", "decel": "4.5", "tau": "1.0",
+                         "speedFactor": "normc(1.0,0.15,0.7,1.4)"}),
+    ("pred_long", 0.15, {"accel": "1.5", "decel": "4.0", "length": "7.5",
+                         "speedFactor": "normc(0.85,0.1,0.6,1.2)"}),
 )
+SUBLANE_RESOLUTION = 0.8
+"""``--lateral-resolution`` [m] of the runs with odd seeds: SUMO's sublane model, whose lane
+changes are continuous lateral motion (about 1 m/s) instead of a jump between lanes."""
 _STUCK_REMOVE_S = 60.0  # [s] a vehicle standing this long is removed (gridlock guard)
 _MIN_TRIP_M = 80.0  # [m]
 
@@ -134,7 +146,6 @@ class _World:
         self.session, self.network, self.run = session, network, run
         # One generator per (network, seed): runs of different networks never share draws.
         self.rng = np.random.default_rng([run.seed, zlib.crc32(run.network.encode())])
-        api = session.api
         self.car_edges = sorted({ln.edge_id for ln in network.lanes.values()
                                  if not ln.is_internal and ln.allows("passenger")})
         self.walk_lanes = sorted(ln.id for ln in network.lanes.values()
@@ -143,19 +154,6 @@ class _World:
         net = network.sumolib_net
         self.reachable: dict[str, list[str]] = {}
         self._net = net
-        for type_id, _w, attrs in VEHICLE_TYPES:
-            api.vehicletype.copy("DEFAULT_VEHTYPE", type_id)
-            for key, value in attrs.items():
-                if key == "accel":
-                    api.vehicletype.setAccel(type_id, value)
-                elif key == "decel":
-                    api.vehicletype.setDecel(type_id, value)
-                elif key == "imperfection":
-                    api.vehicletype.setImperfection(type_id, value)
-                elif key == "speedFactor":
-                    api.vehicletype.setSpeedFactor(type_id, value)
-                elif key == "length":
-                    api.vehicletype.setLength(type_id, value)
         self.type_ids = [t for t, _w, _a in VEHICLE_TYPES]
         w = np.array([w for _t, w, _a in VEHICLE_TYPES])
         self.type_p = w / w.sum()
@@ -241,12 +239,32 @@ def _state(fx: float, fy: float, angle: float, speed: float, length: float) -> l
     return [x, y, yaw, speed * math.cos(yaw), speed * math.sin(yaw)]
 
 
+def write_vtypes(out_dir: Path) -> Path:
+    """The additional file with ``VEHICLE_TYPES`` (written once, the same for every run)."""
+    path = out_dir / "vtypes.add.xml"
+    lines = ["<additional>"]
+    for type_id, _w, attrs in VEHICLE_TYPES:
+        extra = "".join(f' {k}="{v}"' for k, v in attrs.items())
+        lines.append(f'    <vType id="{type_id}" vClass="passenger"{extra}/>')
+    lines.append("</additional>")
+    text = "\n".join(lines) + "\n"
+    if not path.is_file() or path.read_text() != text:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
+
+
 def collect_run(run: Run, out_dir: Path) -> Path:
     out = out_dir / "runs" / f"{run.network}_s{run.seed}.npz"
     t0 = time.perf_counter()
     net_file = convert(Path(run.xodr))
     network = RoadNetwork.load(net_file)
-    config = SessionConfig(net_file=net_file, step_length=0.05, seed=run.seed)
+    extra = ("--additional-files", str(write_vtypes(out_dir)))
+    if run.seed % 2 == 1:
+        extra += ("--lateral-resolution", f"{SUBLANE_RESOLUTION:g}")
+    config = SessionConfig(net_file=net_file, step_length=0.05, seed=run.seed, extra_args=extra)
     steps = round(run.duration / config.step_length)
     tracks: dict[tuple[int, str], list[list[float]]] = {}
     first: dict[tuple[int, str], int] = {}
@@ -363,6 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     # Convert each map once up front, so parallel workers do not race on the cache.
     for xodr in sorted({r.xodr for r in runs}):
         convert(Path(xodr))
+    write_vtypes(args.out)
     print(f"{len(runs)} runs of {args.duration:g} s into {args.out}", flush=True)
     # libsumo holds one simulation per process: every run gets a fresh one.
     ctx = mp.get_context("spawn")

@@ -1,11 +1,14 @@
 """Agent-frame features and targets of the IGPR, shared by training and inference.
 
 Each history is expressed in the agent's own frame: translated (by the paper's centring, at its
-first or its last history position) and rotated by the yaw of the last history row, so that
-"driving along +x" looks the same everywhere on the map. Targets are the deviation of the future
-from a kinematic extrapolation (constant velocity by default) in the same frame, so the learned
-part is only what the extrapolation misses; where the GP knows nothing (far from its training
-inputs) its mean falls back to the prior mean and the prediction to the extrapolation.
+first or its last history position) and rotated by its heading, so that "driving along +x"
+looks the same everywhere on the map. The heading is the yaw of the last history row, or (for
+tracks whose yaw is noisy, as a video tracker's is) the direction of travel of a quadratic
+least-squares fit to the latest positions, which a single noisy yaw sample does not move.
+Targets are the deviation of the future from a kinematic extrapolation (constant velocity by
+default) in the same frame, so the learned part is only what the extrapolation misses; where
+the GP knows nothing (far from its training inputs) its mean falls back to the prior mean and
+the prediction to the extrapolation.
 """
 
 from __future__ import annotations
@@ -18,7 +21,11 @@ from udmc_sumo.observation import HISTORY_LEN
 from udmc_sumo.prediction.base import wrap_angle
 from udmc_sumo.prediction.kinematic import CTRVConfig, lead_times, turn_rate
 
-BASES = ("cv", "ctrv", "zero")
+BASES = ("cv", "ctrv", "zero", "path")
+HEADINGS = ("yaw", "path")
+PATH_BLEND_SPEED = 0.5
+"""[m/s] The path heading is that of the fitted velocity plus this much along the last yaw, so
+that it turns smoothly into the yaw for a standing agent, whose fitted velocity is noise."""
 
 
 @dataclass(frozen=True)
@@ -35,35 +42,78 @@ class FeatureConfig:
     vel_steps: tuple[int, ...] = (0, 7, 11, 14)
     """History rows whose agent-frame velocity is an input."""
     base: str = "cv"
-    """Extrapolation the GP corrects: ``"cv"``, ``"ctrv"`` or ``"zero"`` (the GP predicts the
-    whole future displacement, as the paper does)."""
+    """Extrapolation the GP corrects: ``"cv"``, ``"ctrv"``, ``"zero"`` (the GP predicts the
+    whole future displacement, as the paper does) or ``"path"`` (the last reported speed along
+    the frame's heading: constant velocity that a noisy yaw does not turn)."""
+    heading: str = "yaw"
+    """Heading of the agent frame: ``"yaw"`` (the last history row's) or ``"path"`` (of the
+    quadratic fit over the last ``fit_rows`` positions)."""
+    fit_rows: int = 0
+    """Latest history rows of the quadratic position fit (0: none). With a fit, its velocity
+    and acceleration at the current time, in the agent frame, are four more inputs."""
+    speed_steps: tuple[int, ...] = ()
+    """History rows whose reported speed is an input (a speed does not depend on the yaw)."""
 
     def __post_init__(self) -> None:
         if self.centre not in ("first", "last"):
             raise ValueError(f"centre must be 'first' or 'last', got {self.centre!r}")
         if self.base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {self.base!r}")
-        for steps in (self.pos_steps, self.yaw_steps, self.vel_steps):
+        if self.heading not in HEADINGS:
+            raise ValueError(f"heading must be one of {HEADINGS}, got {self.heading!r}")
+        if self.fit_rows != 0 and not 3 <= self.fit_rows <= HISTORY_LEN:
+            raise ValueError(f"fit_rows must be 0 or in 3..{HISTORY_LEN}, got {self.fit_rows}")
+        if self.heading == "path" and self.fit_rows == 0:
+            raise ValueError("heading 'path' needs fit_rows > 0 (the fit gives the path)")
+        for steps in (self.pos_steps, self.yaw_steps, self.vel_steps, self.speed_steps):
             if any(not 0 <= s < HISTORY_LEN for s in steps):
                 raise ValueError(f"history rows must be in 0..{HISTORY_LEN - 1}, got {steps}")
 
     @property
     def n_features(self) -> int:
-        return 2 * len(self.pos_steps) + len(self.yaw_steps) + 2 * len(self.vel_steps)
+        return (2 * len(self.pos_steps) + len(self.yaw_steps) + 2 * len(self.vel_steps)
+                + len(self.speed_steps) + (4 if self.fit_rows else 0))
 
     def to_array(self) -> dict[str, np.ndarray]:
         """This config as plain arrays (for a model file)."""
         return {"feat_centre": np.array(self.centre), "feat_base": np.array(self.base),
+                "feat_heading": np.array(self.heading),
+                "feat_fit_rows": np.array(self.fit_rows, dtype=np.int64),
                 "feat_pos_steps": np.array(self.pos_steps, dtype=np.int64),
                 "feat_yaw_steps": np.array(self.yaw_steps, dtype=np.int64),
-                "feat_vel_steps": np.array(self.vel_steps, dtype=np.int64)}
+                "feat_vel_steps": np.array(self.vel_steps, dtype=np.int64),
+                "feat_speed_steps": np.array(self.speed_steps, dtype=np.int64)}
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> FeatureConfig:
         return cls(centre=str(d["feat_centre"]), base=str(d["feat_base"]),
+                   heading=str(d["feat_heading"]), fit_rows=int(d["feat_fit_rows"]),
                    pos_steps=tuple(int(v) for v in d["feat_pos_steps"]),
                    yaw_steps=tuple(int(v) for v in d["feat_yaw_steps"]),
-                   vel_steps=tuple(int(v) for v in d["feat_vel_steps"]))
+                   vel_steps=tuple(int(v) for v in d["feat_vel_steps"]),
+                   speed_steps=tuple(int(v) for v in d["feat_speed_steps"]))
+
+
+def quadratic_fit(h: np.ndarray, rows: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame velocity and acceleration ``(n, 2)`` at the last history row of the
+    least-squares fit ``p(t) = p0 + v t + a t^2 / 2`` to its last ``rows`` positions.
+
+    A fit over several rows averages a tracker's position noise out, where a finite difference
+    of two rows would double it."""
+    t = dt * np.arange(-rows + 1, 1, dtype=float)
+    A = np.stack([np.ones_like(t), t, 0.5 * t**2], axis=1)
+    coef = np.einsum("ck,nkd->ncd", np.linalg.pinv(A), h[:, -rows:, :2])
+    return coef[:, 1], coef[:, 2]
+
+
+def frame_yaw(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
+    """``(n,)`` heading of the agent frame of each history."""
+    yaw = h[:, -1, 2]
+    if cfg.heading == "yaw":
+        return yaw
+    v, _a = quadratic_fit(h, cfg.fit_rows, dt)
+    return np.arctan2(v[:, 1] + PATH_BLEND_SPEED * np.sin(yaw),
+                      v[:, 0] + PATH_BLEND_SPEED * np.cos(yaw))
 
 
 def _rotate(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -71,15 +121,20 @@ def _rotate(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([c * xy[..., 0] + s * xy[..., 1], -s * xy[..., 0] + c * xy[..., 1]], axis=-1)
 
 
-def features(h: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
-    """``(n, cfg.n_features)`` GP inputs of histories ``h`` ``(n, 15, 5)``."""
-    yaw = h[:, -1, 2]
+def features(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
+    """``(n, cfg.n_features)`` GP inputs of histories ``h`` ``(n, 15, 5)`` at step ``dt``."""
+    yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     origin = h[:, :1, :2] if cfg.centre == "first" else h[:, -1:, :2]
     pos = _rotate(h[:, list(cfg.pos_steps), :2] - origin, c, s)
     dyaw = wrap_angle(h[:, list(cfg.yaw_steps), 2] - yaw[:, None])
     vel = _rotate(h[:, list(cfg.vel_steps), 3:5], c, s)
-    return np.concatenate([pos.reshape(len(h), -1), dyaw, vel.reshape(len(h), -1)], axis=1)
+    speed = np.hypot(h[:, list(cfg.speed_steps), 3], h[:, list(cfg.speed_steps), 4])
+    parts = [pos.reshape(len(h), -1), dyaw, vel.reshape(len(h), -1), speed]
+    if cfg.fit_rows:
+        v, a = quadratic_fit(h, cfg.fit_rows, dt)
+        parts += [_rotate(v[:, None], c, s)[:, 0], _rotate(a[:, None], c, s)[:, 0]]
+    return np.concatenate(parts, axis=1)
 
 
 def base_trajectory(h: np.ndarray, cfg: FeatureConfig, dt: float, horizon: int) -> np.ndarray:
@@ -90,7 +145,10 @@ def base_trajectory(h: np.ndarray, cfg: FeatureConfig, dt: float, horizon: int) 
     if cfg.base == "zero":
         return out
     t = lead_times(dt, horizon)
-    yaw = h[:, -1, 2]
+    if cfg.base == "path":
+        out[..., 0] = np.hypot(h[:, -1:, 3], h[:, -1:, 4]) * t
+        return out
+    yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     v = _rotate(h[:, -1:, 3:5], c, s)[:, 0]  # agent-frame velocity (n, 2)
     if cfg.base == "cv":
@@ -110,7 +168,7 @@ def base_trajectory(h: np.ndarray, cfg: FeatureConfig, dt: float, horizon: int) 
 def targets(h: np.ndarray, future: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
     """``(n, horizon, 3)`` what the GP learns: the future's agent-frame ``[lon, lat, dyaw]``
     minus the base extrapolation."""
-    yaw = h[:, -1, 2]
+    yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     rel = _rotate(future[..., :2] - h[:, -1:, :2], c, s)
     dyaw = wrap_angle(future[..., 2] - yaw[:, None])
@@ -118,14 +176,14 @@ def targets(h: np.ndarray, future: np.ndarray, cfg: FeatureConfig, dt: float) ->
     return out - base_trajectory(h, cfg, dt, future.shape[1])
 
 
-def to_world(h: np.ndarray, local_mean: np.ndarray, local_std: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray]:
+def to_world(h: np.ndarray, cfg: FeatureConfig, dt: float, local_mean: np.ndarray,
+             local_std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Agent-frame ``[lon, lat, dyaw]`` mean and std ``(n, k, 3)`` -> world ``[x, y, yaw]``.
 
     The std of a world axis is that of the rotated agent-frame Gaussian (lon and lat taken as
     independent), so it stays right for any heading.
     """
-    yaw = h[:, -1, 2]
+    yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     mean = np.empty_like(local_mean)
     mean[..., 0] = h[:, -1:, 0] + c * local_mean[..., 0] - s * local_mean[..., 1]

@@ -14,7 +14,15 @@ inducing points (a column subset of the row the mean needs anyway) it costs one 
 It equals the exact variance when m = n; ``scripts/train_predictors.py`` sizes m per group (the
 smallest of 200..700 within 5% of the exact std for 95% of held-out windows) and prints the
 deviation. Variances include the fitted white noise, so they describe
-where the true future lies, not only where the mean function does.
+where the true future lies, not only where the mean function does. The m x m matrix ``P`` of
+that variance is computed when training and stored in the file: loading factorises nothing.
+
+Fallback where the model does not know: the learned deviation is scaled by
+``(1 - var_f / a^2)^shrink`` (``var_f`` the latent variance on the group's first
+``shrink_m`` inducing points, ``a^2`` the prior variance), so it fades to the bare extrapolation
+as a history leaves the training data, faster than the RBF mean alone returns to its zero prior.
+The few inducing points keep this cheap enough for the mean-only path (a prefix of the pivoted
+Cholesky order; fewer points overstate var_f, which errs towards the extrapolation).
 
 File format (``.npz``, ``FORMAT_VERSION``): see ``REQUIRED_KEYS``/``GROUP_KEYS``; ``checksum`` is
 the SHA-256 of every other array (name, dtype, shape, bytes, in name order). ``load_model`` checks
@@ -32,7 +40,6 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sla
 
 from udmc_sumo.observation import HISTORY_LEN
 from udmc_sumo.prediction.base import (
@@ -47,7 +54,7 @@ from udmc_sumo.prediction.features import FeatureConfig, base_trajectory, featur
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 """Bump when the meaning or layout of a model file changes."""
 GROUPS = ("lon", "lat", "yaw")
 """Output groups, the last axis of a local prediction ``[lon, lat, dyaw]``."""
@@ -57,10 +64,11 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 _LOG_KERNEL_FLOOR = -60.0
 
 REQUIRED_KEYS = ("format_version", "kind", "dt", "history_len", "horizon", "x_mean", "x_scale",
-                 "X", "info", "checksum", "feat_centre", "feat_base", "feat_pos_steps",
-                 "feat_yaw_steps", "feat_vel_steps")
+                 "X", "info", "checksum", "feat_centre", "feat_base", "feat_heading",
+                 "feat_fit_rows", "feat_pos_steps", "feat_yaw_steps", "feat_vel_steps",
+                 "feat_speed_steps", "shrink")
 GROUP_KEYS = ("amp2", "length", "lin_amp2", "lin_sigma0", "noise", "jitter", "alpha", "y_mean",
-              "y_std", "inducing")
+              "y_std", "inducing", "P", "shrink_P")
 
 
 class ModelFileError(ValueError):
@@ -116,25 +124,8 @@ class _Group:
     inducing: np.ndarray
     P: np.ndarray
     """(m, m) with var_f(x) = k(x, x) - k_m(x)' P k_m(x)."""
-
-
-def _projected_process_matrix(X: np.ndarray, g: Mapping[str, np.ndarray], Xl: np.ndarray,
-                              idx: np.ndarray) -> np.ndarray:
-    """P = Kmm^-1 - s^2 (s^2 Kmm + Kmn Knm)^-1, via Cholesky factors (stable)."""
-    amp2, lin2, s0 = float(g["amp2"]), float(g["lin_amp2"]), float(g["lin_sigma0"])
-    noise = float(g["noise"]) + float(g["jitter"])
-    Zl = Xl[idx]
-    d2 = np.maximum(np.sum(Zl**2, 1)[:, None] + np.sum(Xl**2, 1)[None, :] - 2.0 * Zl @ Xl.T, 0.0)
-    Kmn = amp2 * np.exp(-0.5 * d2) + lin2 * (s0**2 + X[idx] @ X.T)
-    Kmm = Kmn[:, idx]
-    m = len(idx)
-    Lm = sla.cholesky(Kmm + 1e-8 * np.trace(Kmm) / m * np.eye(m), lower=True)
-    A = sla.solve_triangular(Lm, Kmn, lower=True)
-    B = np.eye(m) + A @ A.T / noise
-    inner = np.eye(m) - sla.cho_solve(sla.cho_factor(B, lower=True), np.eye(m))
-    T1 = sla.solve_triangular(Lm, inner, lower=True, trans="T")
-    P = sla.solve_triangular(Lm, T1.T, lower=True, trans="T").T
-    return 0.5 * (P + P.T)
+    shrink_P: np.ndarray
+    """The same on the first ``shrink_m`` inducing points (for the fallback weight)."""
 
 
 class IGPRModel:
@@ -150,6 +141,7 @@ class IGPRModel:
         self.x_scale = np.asarray(arrays["x_scale"], dtype=float)
         self.X = np.asarray(arrays["X"], dtype=float)
         self.info = str(arrays["info"])
+        self.shrink = float(arrays["shrink"])
         self.uses_linear = False
         groups = []
         for name in GROUPS:
@@ -164,7 +156,7 @@ class IGPRModel:
                 noise_total=float(g["noise"]) + float(g["jitter"]),
                 alpha_y=g["alpha"].astype(float) * g["y_std"].astype(float),
                 y_mean=g["y_mean"].astype(float), y_std=g["y_std"].astype(float),
-                inducing=idx, P=_projected_process_matrix(self.X, g, Xl, idx)))
+                inducing=idx, P=g["P"].astype(float), shrink_P=g["shrink_P"].astype(float)))
         self.groups = tuple(groups)
         # Batched queries: per group, the training points are reordered so that its inducing
         # points come first (the kernel row to them is then a slice of the row the mean needs),
@@ -182,6 +174,7 @@ class IGPRModel:
         self._y_std = np.stack([g.y_std for g in groups])
         self._amp2 = np.array([g.amp2 for g in groups])
         self._noise = np.array([g.noise_total for g in groups])
+        self._shrink_P = np.stack([g.shrink_P for g in groups]) if self.shrink > 0 else None
 
     @property
     def n_train(self) -> int:
@@ -189,7 +182,7 @@ class IGPRModel:
 
     def inputs(self, h: np.ndarray) -> np.ndarray:
         """Standardised GP inputs of histories ``h`` (n, 15, 5)."""
-        return (features(h, self.features) - self.x_mean) / self.x_scale
+        return (features(h, self.features, self.dt) - self.x_mean) / self.x_scale
 
     def predict_local(self, Z: np.ndarray, horizon: int | None = None, with_std: bool = True
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -213,6 +206,13 @@ class IGPRModel:
             for j, g in enumerate(self.groups):
                 lin_rows.append(g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]]))
                 mean[j] += lin_rows[j] @ self._alpha[j, :, :k]
+        if self._shrink_P is not None:
+            ms = self._shrink_P.shape[1]
+            Ks = K[:, :, :ms]
+            frac = np.einsum("gij,gij->gi", np.matmul(Ks, self._shrink_P), Ks) / self._amp2[:, None]
+            weight = np.clip(frac, 0.0, 1.0) ** self.shrink  # 1 - var_f / a^2
+            mean = (mean - self._y_mean[:, None, :k]) * weight[:, :, None] + self._y_mean[:, None,
+                                                                                       :k]
         if not with_std:
             return np.moveaxis(mean, 0, -1), np.full((n, k, 3), np.nan)
         var_f = np.empty((3, n))
@@ -261,7 +261,7 @@ class IGPRPredictor:
             return Prediction(mean=empty, std=empty.copy(), dt=dt)
         res_mean, res_std = m.predict_local(m.inputs(h), horizon, with_std)
         local = res_mean + base_trajectory(h, m.features, m.dt, horizon)
-        mean, std = to_world(h, local, res_std)
+        mean, std = to_world(h, m.features, m.dt, local, res_std)
         return Prediction(mean=mean, std=std, dt=dt)
 
 
@@ -304,7 +304,8 @@ def validate(arrays: Mapping[str, np.ndarray], source: str) -> None:
     d, horizon = cfg.n_features, int(arrays["horizon"])
     n = int(np.asarray(arrays["X"]).shape[0]) if np.asarray(arrays["X"]).ndim == 2 else -1
     expected: dict[str, tuple[int, ...]] = {"X": (n, d), "x_mean": (d,), "x_scale": (d,),
-                                            "dt": (), "horizon": (), "history_len": ()}
+                                            "dt": (), "horizon": (), "history_len": (),
+                                            "shrink": ()}
     for g in GROUPS:
         expected |= {f"{g}_length": (d,), f"{g}_alpha": (n, horizon), f"{g}_y_mean": (horizon,),
                      f"{g}_y_std": (horizon,), f"{g}_amp2": (), f"{g}_lin_amp2": (),
@@ -324,6 +325,12 @@ def validate(arrays: Mapping[str, np.ndarray], source: str) -> None:
                 or idx.max() >= n or len(np.unique(idx)) != len(idx)):
             raise ModelFileError(f"{source}: '{g}_inducing' must index distinct rows of the "
                                  f"{n} training inputs")
+        m, ms = len(idx), np.asarray(arrays[f"{g}_shrink_P"]).shape
+        if np.asarray(arrays[f"{g}_P"]).shape != (m, m) or len(ms) != 2 or ms[0] != ms[1] or \
+                not 1 <= ms[0] <= m:
+            raise ModelFileError(f"{source}: '{g}_P' must be ({m}, {m}) and '{g}_shrink_P' "
+                                 f"square and at most that, got "
+                                 f"{np.asarray(arrays[f'{g}_P']).shape} and {ms}")
     numeric = [k for k in arrays if np.asarray(arrays[k]).dtype.kind == "f"]
     bad = [k for k in numeric if not np.isfinite(np.asarray(arrays[k])).all()]
     if bad:

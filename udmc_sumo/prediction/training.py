@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -349,6 +350,25 @@ def select_windows(categories: np.ndarray, n: int, quotas: dict[str, float] = DE
     return np.sort(idx)
 
 
+def projected_process_matrix(X: np.ndarray, g: Mapping[str, np.ndarray], Xl: np.ndarray,
+                             idx: np.ndarray) -> np.ndarray:
+    """P = Kmm^-1 - s^2 (s^2 Kmm + Kmn Knm)^-1, via Cholesky factors (stable)."""
+    amp2, lin2, s0 = float(g["amp2"]), float(g["lin_amp2"]), float(g["lin_sigma0"])
+    noise = float(g["noise"]) + float(g["jitter"])
+    Zl = Xl[idx]
+    d2 = np.maximum(np.sum(Zl**2, 1)[:, None] + np.sum(Xl**2, 1)[None, :] - 2.0 * Zl @ Xl.T, 0.0)
+    Kmn = amp2 * np.exp(-0.5 * d2) + lin2 * (s0**2 + X[idx] @ X.T)
+    Kmm = Kmn[:, idx]
+    m = len(idx)
+    Lm = sla.cholesky(Kmm + 1e-8 * np.trace(Kmm) / m * np.eye(m), lower=True)
+    A = sla.solve_triangular(Lm, Kmn, lower=True)
+    B = np.eye(m) + A @ A.T / noise
+    inner = np.eye(m) - sla.cho_solve(sla.cho_factor(B, lower=True), np.eye(m))
+    T1 = sla.solve_triangular(Lm, inner, lower=True, trans="T")
+    P = sla.solve_triangular(Lm, T1.T, lower=True, trans="T").T
+    return 0.5 * (P + P.T)
+
+
 def _rbf(A: np.ndarray, B: np.ndarray, fit: GroupFit) -> np.ndarray:
     Al, Bl = A / fit.length, B / fit.length
     d2 = np.sum(Al**2, 1)[:, None] + np.sum(Bl**2, 1)[None, :] - 2.0 * Al @ Bl.T
@@ -373,11 +393,9 @@ def exact_latent_var(X: np.ndarray, fit: GroupFit, Xq: np.ndarray) -> np.ndarray
 def dtc_latent_var(X: np.ndarray, fit: GroupFit, idx: np.ndarray, Xq: np.ndarray
                    ) -> np.ndarray:
     """Projected-process (DTC) variance on inducing rows ``idx`` (what inference computes)."""
-    from udmc_sumo.prediction.igpr import _projected_process_matrix
-
     g = {"amp2": fit.amp2, "lin_amp2": fit.lin_amp2, "lin_sigma0": fit.lin_sigma0,
          "noise": fit.noise, "jitter": fit.jitter}
-    P = _projected_process_matrix(X, g, X / fit.length, idx)
+    P = projected_process_matrix(X, g, X / fit.length, idx)
     Km = _rbf(Xq, X[idx], fit)
     kqq = fit.amp2 + (fit.lin_amp2 * (fit.lin_sigma0**2 + np.sum(Xq**2, 1))
                       if fit.lin_amp2 > 0 else 0.0)
