@@ -22,7 +22,7 @@ import json
 import logging
 import sys
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +32,16 @@ if str(_ROOT) not in sys.path:
     sys.path.insert(0, str(_ROOT))
 
 from udmc_sumo.prediction import make_predictor  # noqa: E402
+from udmc_sumo.prediction.augment import TrackerNoise, add_tracker_noise  # noqa: E402
 from udmc_sumo.prediction.base import DEFAULT_DT, DEFAULT_HORIZON, PredictionKind  # noqa: E402
 from udmc_sumo.prediction.data import ade_fde, calibration, split_windows  # noqa: E402
-from udmc_sumo.prediction.features import FeatureConfig, features, targets  # noqa: E402
+from udmc_sumo.prediction.features import (  # noqa: E402
+    BASES,
+    HEADINGS,
+    FeatureConfig,
+    features,
+    targets,
+)
 from udmc_sumo.prediction.igpr import (  # noqa: E402
     GROUPS,
     MODELS_DIR,
@@ -42,18 +49,20 @@ from udmc_sumo.prediction.igpr import (  # noqa: E402
     load_model,
     save_model,
 )
+from udmc_sumo.prediction.recorded import CARLA_TRAIN_VEHICLES, carla_windows  # noqa: E402
 from udmc_sumo.prediction.training import (  # noqa: E402
     CATEGORIES,
     GPFitConfig,
     categorise,
     choose_inducing,
     fit_group,
+    projected_process_matrix,
     select_windows,
     sklearn_reference,
 )
 
 DEFAULT_N = {"vehicle": 1500, "pedestrian": 1200}
-INDUCING_SIZES = (200, 300, 400, 500, 600, 700, 800, 1000)
+INDUCING_SIZES = (200, 250, 300, 400, 500, 600, 700, 800, 1000)
 
 
 def default_data() -> Path:
@@ -77,11 +86,23 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     W = windows[chosen]
     counts = {c: int((cats[chosen] == i).sum()) for i, c in enumerate(CATEGORIES)}
     report_cv_std(kind, data["windows"][pool][~data["stationary"][pool]])
-    print(f"\n== {kind}: {len(chosen)} training windows of {len(pool)} "
-          f"({', '.join(f'{c} {v}' for c, v in counts.items())})", flush=True)
-    cfg = FeatureConfig(centre=args.centre, base=args.base)
+    n_carla = 0
+    if kind == "vehicle" and args.carla_share > 0:
+        cw = carla_windows(CARLA_TRAIN_VEHICLES, stride=2)
+        if cw is None:
+            print("  CARLA recording not found: training on SUMO windows only")
+        else:
+            n_carla = min(len(cw), round(args.carla_share * len(W)))
+            pick = np.random.default_rng(args.seed).choice(len(cw), n_carla, replace=False)
+            W = np.concatenate([W, cw[np.sort(pick)]])
+    print(f"\n== {kind}: {len(chosen)} SUMO training windows of {len(pool)} "
+          f"({', '.join(f'{c} {v}' for c, v in counts.items())}) + {n_carla} from CARLA "
+          f"vehicles {CARLA_TRAIN_VEHICLES.start}-{CARLA_TRAIN_VEHICLES.stop - 1}", flush=True)
+    cfg = feature_config(args)
+    noise = TrackerNoise(args.noise_pos, args.noise_yaw, args.noise_speed)
+    W = add_tracker_noise(W, noise, np.random.default_rng(args.seed + 7))
     h, f = split_windows(W)
-    F = features(h, cfg)
+    F = features(h, cfg, DEFAULT_DT)
     x_mean, x_scale = F.mean(axis=0), F.std(axis=0)
     x_scale = np.where(x_scale < 1e-9, 1.0, x_scale)
     X = (F - x_mean) / x_scale
@@ -93,11 +114,12 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     arrays: dict[str, np.ndarray] = {
         "kind": np.array(kind), "dt": np.array(DEFAULT_DT), "history_len": np.array(15),
         "horizon": np.array(DEFAULT_HORIZON), "x_mean": x_mean, "x_scale": x_scale, "X": X,
-        **cfg.to_array()}
+        "shrink": np.array(args.shrink), **cfg.to_array()}
     # Held-out windows of the same pool (not in the training set) to size the inducing sets.
     rest = np.setdiff1d(np.flatnonzero(~data["stationary"][pool]), chosen)
     check = rng.choice(rest, size=min(1000, len(rest)), replace=False)
-    Xq = (features(split_windows(windows[check])[0], cfg) - x_mean) / x_scale
+    Xq = (features(split_windows(add_tracker_noise(windows[check], noise, rng))[0], cfg,
+                   DEFAULT_DT) - x_mean) / x_scale
     fits = {}
     inducing: dict[str, dict] = {}
     for j, g in enumerate(GROUPS):
@@ -120,7 +142,8 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
                    f"{g}_lin_sigma0": np.array(final.lin_sigma0),
                    f"{g}_noise": np.array(final.noise), f"{g}_jitter": np.array(final.jitter),
                    f"{g}_alpha": final.alpha, f"{g}_y_mean": final.y_mean,
-                   f"{g}_y_std": final.y_std, f"{g}_inducing": idx}
+                   f"{g}_y_std": final.y_std, f"{g}_inducing": idx,
+                   **stored_variance(g, X, final, idx, args.shrink_m)}
     info = {"kind": kind, "n_train": len(X), "categories": counts, "features": cfg.n_features,
             "feature_config": {k: (v.tolist() if v.ndim else str(v))
                                for k, v in cfg.to_array().items()},
@@ -128,14 +151,43 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
             "training_seeds": sorted({int(s) for s in seeds[pool]}),
             "kernels": {g: fits[g].kernel_repr for g in GROUPS},
             "lml": {g: fits[g].lml for g in GROUPS}, "inducing": inducing,
-            "source": "SUMO 1.28 windows from scripts/collect_prediction_data.py"}
+            "carla_windows": n_carla, "carla_vehicles": [CARLA_TRAIN_VEHICLES.start,
+                                                         CARLA_TRAIN_VEHICLES.stop - 1],
+            "tracker_noise": asdict(noise), "shrink": args.shrink,
+            "shrink_m": args.shrink_m,
+            "source": "SUMO 1.28 windows from scripts/collect_prediction_data.py (varied "
+                      "vehicle types, sublane model on odd seeds)"}
     arrays["info"] = np.array(json.dumps(info))
     path = save_model(args.out / f"{kind}.npz", arrays)
     print(f"  wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     check_against_sklearn(path, X, fits, data, sel & ~val_mask, args.seed)
     if args.val_seeds:
-        evaluate(kind, path, data, val_mask & ~data["stationary"], "validation (moving)")
+        evaluate(kind, path, data["windows"][val_mask & ~data["stationary"]],
+                 "validation (moving)")
+        evaluate(kind, path, add_tracker_noise(data["windows"][val_mask & ~data["stationary"]],
+                                               noise, np.random.default_rng(args.seed + 11)),
+                 "validation with tracker noise (moving)")
     return info
+
+
+def feature_config(args: argparse.Namespace) -> FeatureConfig:
+    return FeatureConfig(centre=args.centre, base=args.base, heading=args.heading,
+                         fit_rows=args.fit_rows, pos_steps=tuple(args.pos_steps),
+                         yaw_steps=tuple(args.yaw_steps), vel_steps=tuple(args.vel_steps),
+                         speed_steps=tuple(args.speed_steps))
+
+
+def stored_variance(g: str, X: np.ndarray, fit, idx: np.ndarray, shrink_m: int
+                    ) -> dict[str, np.ndarray]:
+    """The projected-process matrices of group ``g`` that inference reads from the file."""
+    params = {"amp2": fit.amp2, "lin_amp2": fit.lin_amp2, "lin_sigma0": fit.lin_sigma0,
+              "noise": fit.noise, "jitter": fit.jitter}
+    Xl = X / fit.length
+    # float32 halves the file; the variance k(x,x) - k' P k loses nothing that matters next to
+    # the fitted noise it is added to.
+    return {f"{g}_P": projected_process_matrix(X, params, Xl, idx).astype(np.float32),
+            f"{g}_shrink_P": projected_process_matrix(
+                X, params, Xl, idx[:min(shrink_m, len(idx))]).astype(np.float32)}
 
 
 def report_cv_std(kind: str, windows: np.ndarray) -> None:
@@ -159,7 +211,7 @@ def check_against_sklearn(path: Path, X: np.ndarray, fits: dict, data: dict, mas
     idx = rng.choice(np.flatnonzero(mask), size=min(500, int(mask.sum())), replace=False)
     h, _ = split_windows(data["windows"][idx])
     Z = model.inputs(h)
-    mean, std = model.predict_local(Z)
+    mean, std = model.predict_local(Z, shrink=False)
     for j, g in enumerate(GROUPS):
         ref_mean, ref_std = sklearn_reference(X, fits[g], Z)
         dm = np.abs(mean[..., j] - ref_mean).max()
@@ -171,12 +223,12 @@ def check_against_sklearn(path: Path, X: np.ndarray, fits: dict, data: dict, mas
             raise RuntimeError(f"NumPy inference differs from sklearn for {g}: {dm}")
 
 
-def evaluate(kind: str, path: Path, data: dict, mask: np.ndarray, label: str,
-             limit: int = 30000) -> None:
-    idx = np.flatnonzero(mask)
+def evaluate(kind: str, path: Path, windows: np.ndarray, label: str, limit: int = 30000
+             ) -> None:
+    idx = np.arange(len(windows))
     if len(idx) > limit:
         idx = np.random.default_rng(0).choice(idx, size=limit, replace=False)
-    h, f = split_windows(data["windows"][idx])
+    h, f = split_windows(windows[idx])
     print(f"  {label}: {len(idx)} windows")
     for name, pred in (("igpr", IGPRPredictor.from_file(path)),
                        ("cv", make_predictor("cv", kind)), ("ctrv", make_predictor("ctrv", kind))):
@@ -198,12 +250,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--subset", type=int, default=600, help="windows for the restarts")
     ap.add_argument("--restarts", type=int, default=5, help="optimiser restarts on the subset")
     ap.add_argument("--final-iter", type=int, default=150, help="L-BFGS-B iterations, full set")
-    ap.add_argument("--max-inducing", type=int, default=700,
-                    help="most inducing points per group for the std (time grows as m^2)")
+    ap.add_argument("--max-inducing", type=int, default=300,
+                    help="most inducing points per group for the std (time and the stored "
+                    "m x m matrix grow as m^2)")
     ap.add_argument("--std-tolerance", type=float, default=0.05,
                     help="inducing sets grow until 95%% of check stds are this close to exact")
     ap.add_argument("--centre", default="last", choices=["first", "last"])
-    ap.add_argument("--base", default="cv", choices=["cv", "ctrv", "zero"])
+    ap.add_argument("--base", default="path", choices=list(BASES))
+    ap.add_argument("--heading", default="path", choices=list(HEADINGS))
+    ap.add_argument("--fit-rows", type=int, default=15, help="rows of the quadratic fit")
+    ap.add_argument("--pos-steps", type=int, nargs="*", default=[0, 4, 8, 11, 13])
+    ap.add_argument("--yaw-steps", type=int, nargs="*", default=[14])
+    ap.add_argument("--vel-steps", type=int, nargs="*", default=[])
+    ap.add_argument("--speed-steps", type=int, nargs="*", default=[0, 7, 11, 14])
+    ap.add_argument("--noise-pos", type=float, default=TrackerNoise.position,
+                    help="largest std of the position noise added to training histories [m]")
+    ap.add_argument("--noise-yaw", type=float, default=TrackerNoise.yaw, help="... yaw [rad]")
+    ap.add_argument("--noise-speed", type=float, default=TrackerNoise.speed,
+                    help="... speed [m/s]")
+    ap.add_argument("--carla-share", type=float, default=0.0,
+                    help="CARLA recording windows (training vehicles only) added, as a share "
+                    "of the SUMO training windows (vehicles)")
+    ap.add_argument("--shrink", type=float, default=1.0,
+                    help="exponent of the fallback weight (1 - var_f / a^2); 0: off")
+    ap.add_argument("--shrink-m", type=int, default=150,
+                    help="inducing points of the fallback weight's variance")
     ap.add_argument("--linear", action="store_true", help="add a linear kernel part")
     ap.add_argument("--min-length", type=float, default=GPFitConfig.length_bounds[0],
                     help="lower bound of the ARD length scales (standardised units)")

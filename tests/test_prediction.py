@@ -225,7 +225,8 @@ def test_batch_equals_one_by_one(name: str, kind: str) -> None:
 def test_shipped_models_exist_are_small_and_describe_themselves() -> None:
     files = sorted(MODELS_DIR.glob("*.npz"))
     assert {f.stem for f in files} >= {"vehicle", "pedestrian"}
-    assert sum(f.stat().st_size for f in MODELS_DIR.iterdir()) < 3e6
+    # The stored m x m variance matrices (float32) are most of it: load computes nothing.
+    assert sum(f.stat().st_size for f in MODELS_DIR.iterdir()) < 4e6
     for kind in KINDS:
         model = load_model(shipped_model_path(kind))
         assert model.kind is PredictionKind(kind)
@@ -313,6 +314,7 @@ def test_numpy_inference_matches_sklearn_and_dtc_is_exact_with_all_points() -> N
         fit_group,
         neg_lml,
         pivoted_cholesky_indices,
+        projected_process_matrix,
         sklearn_reference,
     )
 
@@ -339,12 +341,18 @@ def test_numpy_inference_matches_sklearn_and_dtc_is_exact_with_all_points() -> N
     arrays = {"kind": np.array("vehicle"), "dt": np.array(DT), "horizon": np.array(4),
               "history_len": np.array(15), "x_mean": np.zeros(3), "x_scale": np.ones(3), "X": X,
               "info": np.array("{}"), "feat_centre": np.array("last"), "feat_base": np.array("cv"),
+              "feat_heading": np.array("yaw"), "feat_fit_rows": np.array(0),
               "feat_pos_steps": np.array([14]), "feat_yaw_steps": np.array([0]),
-              "feat_vel_steps": np.zeros(0, dtype=np.int64)}
+              "feat_vel_steps": np.zeros(0, dtype=np.int64),
+              "feat_speed_steps": np.zeros(0, dtype=np.int64), "shrink": np.array(0.0)}
     idx = pivoted_cholesky_indices(X, fit, len(X))
     assert sorted(idx.tolist()) == list(range(len(X)))
+    params = {"amp2": fit.amp2, "lin_amp2": 0.0, "lin_sigma0": 0.0, "noise": fit.noise,
+              "jitter": fit.jitter}
+    P = projected_process_matrix(X, params, X / fit.length, idx)
     for g in ("lon", "lat", "yaw"):
-        arrays |= {f"{g}_amp2": np.array(fit.amp2), f"{g}_length": fit.length,
+        arrays |= {f"{g}_P": P, f"{g}_shrink_P": P[:5, :5],
+                   f"{g}_amp2": np.array(fit.amp2), f"{g}_length": fit.length,
                    f"{g}_lin_amp2": np.array(0.0), f"{g}_lin_sigma0": np.array(0.0),
                    f"{g}_noise": np.array(fit.noise), f"{g}_jitter": np.array(fit.jitter),
                    f"{g}_alpha": fit.alpha, f"{g}_y_mean": fit.y_mean, f"{g}_y_std": fit.y_std,

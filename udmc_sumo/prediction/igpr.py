@@ -184,11 +184,12 @@ class IGPRModel:
         """Standardised GP inputs of histories ``h`` (n, 15, 5)."""
         return (features(h, self.features, self.dt) - self.x_mean) / self.x_scale
 
-    def predict_local(self, Z: np.ndarray, horizon: int | None = None, with_std: bool = True
-                      ) -> tuple[np.ndarray, np.ndarray]:
+    def predict_local(self, Z: np.ndarray, horizon: int | None = None, with_std: bool = True,
+                      shrink: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Mean and std ``(n, horizon, 3)`` of the deviation from the extrapolation for
         standardised inputs ``Z`` (n, d), agent frame ``[lon, lat, dyaw]``. Without
-        ``with_std`` the std is NaN: the variance's ``K P K^T`` is 85 % of the time."""
+        ``with_std`` the std is NaN: the variance's ``K P K^T`` is 85 % of the time. Without
+        ``shrink`` the mean is the plain GP mean (no fallback weight)."""
         k = self.horizon if horizon is None else horizon
         n = len(Z)
         Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
@@ -206,7 +207,7 @@ class IGPRModel:
             for j, g in enumerate(self.groups):
                 lin_rows.append(g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]]))
                 mean[j] += lin_rows[j] @ self._alpha[j, :, :k]
-        if self._shrink_P is not None:
+        if shrink and self._shrink_P is not None:
             ms = self._shrink_P.shape[1]
             Ks = K[:, :, :ms]
             frac = np.einsum("gij,gij->gi", np.matmul(Ks, self._shrink_P), Ks) / self._amp2[:, None]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from udmc_sumo.prediction.base import DEFAULT_DT, wrap_angle
-from udmc_sumo.prediction.data import windows_from_track
+from udmc_sumo.prediction.data import is_stationary, load_sv_history, windows_from_track
 from udmc_sumo.resources import data_dirs
 
 REAL_DIR = "real"
@@ -84,3 +84,32 @@ def recorded_windows(files: Iterable[Path], stride: int = 5,
         return np.zeros((0, 25, 5))
     w = np.concatenate(parts)
     return w[np.hypot(w[..., 3], w[..., 4]).mean(axis=1) > moving_speed]
+
+
+# -- the UDMC authors' CARLA recording ----------------------------------------------------------
+SV_HISTORY = "udmc_upstream/sv_history.npy"
+"""The authors' CARLA autopilot recording under a data directory (see ``data.load_sv_history``)."""
+CARLA_TRAIN_VEHICLES = range(0, 50)
+"""Vehicles of the CARLA recording that training may use..."""
+CARLA_CHECK_VEHICLES = range(50, 100)
+"""...and the ones held out for the benchmark's CARLA row (never trained on)."""
+
+
+def sv_history_path(dirs: Iterable[Path] | None = None) -> Path | None:
+    """The CARLA recording in the first data directory that has it, else None."""
+    for d in data_dirs() if dirs is None else dirs:
+        p = Path(d) / SV_HISTORY
+        if p.is_file():
+            return p
+    return None
+
+
+def carla_windows(vehicles: Iterable[int], stride: int = 5) -> np.ndarray | None:
+    """``(N, 25, 5)`` moving windows of the given vehicles of the CARLA recording (None if the
+    file is absent); stationary windows (``data.is_stationary``) are left out."""
+    path = sv_history_path()
+    if path is None:
+        return None
+    arr = load_sv_history(path)
+    w = np.concatenate([windows_from_track(arr[i], stride) for i in vehicles])
+    return w[~is_stationary(w)]
