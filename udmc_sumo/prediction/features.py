@@ -14,6 +14,7 @@ the prediction to the extrapolation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -100,10 +101,18 @@ def quadratic_fit(h: np.ndarray, rows: int, dt: float) -> tuple[np.ndarray, np.n
 
     A fit over several rows averages a tracker's position noise out, where a finite difference
     of two rows would double it."""
+    coef = np.einsum("ck,nkd->ncd", _fit_matrix(rows, dt), h[:, -rows:, :2])
+    return coef[:, 1], coef[:, 2]
+
+
+@cache
+def _fit_matrix(rows: int, dt: float) -> np.ndarray:
+    """(3, rows) least-squares solution operator of the quadratic fit (computed once)."""
     t = dt * np.arange(-rows + 1, 1, dtype=float)
     A = np.stack([np.ones_like(t), t, 0.5 * t**2], axis=1)
-    coef = np.einsum("ck,nkd->ncd", np.linalg.pinv(A), h[:, -rows:, :2])
-    return coef[:, 1], coef[:, 2]
+    out = np.linalg.pinv(A)
+    out.flags.writeable = False
+    return out
 
 
 def frame_yaw(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
