@@ -7,6 +7,10 @@ controller's ``Observer`` does (centre = front bumper - L/2 along the heading, y
 into windows of 25 consecutive rows (no gap between history and future), one every ``--stride``
 steps. Stationary windows are kept and flagged (``stationary``), so they can be reported apart.
 
+Vehicles are drawn from ``VEHICLE_TYPES`` (Krauss, IDM and EIDM car following, driver imperfection,
+a spread of desired speeds, long vehicles; an additional file every run loads), and runs with odd
+seeds use SUMO's sublane model (continuous lateral motion in lane changes).
+
 Splits (a network-and-seed pair is in exactly one):
 
 * ``train``: the built-in networks (ml_acc, roundabout, sig_inter, mix_t_u) and CARLA Town01 and
@@ -19,7 +23,7 @@ Output (outside git): ``OUT/runs/<network>_s<seed>.npz`` per run and ``OUT/train
 1 pedestrian), ``stationary (N,)``, ``network (N,)``, ``seed (N,)``, ``group (N,)``,
 ``agent (N,)`` (track number within its run) and ``start (N,)`` (first step).
 
-    python scripts/collect_prediction_data.py --jobs 2            # everything, ~10-15 min
+    python scripts/collect_prediction_data.py --jobs 1 --duration 120   # the model's data, ~3 min
     python scripts/collect_prediction_data.py --only Town01 --seeds 0 --duration 60
 """
 

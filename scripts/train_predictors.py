@@ -1,14 +1,21 @@
 """Train the IGPR models shipped in ``udmc_sumo/prediction/models/`` from the SUMO windows.
 
-Reads ``train.npz`` written by ``scripts/collect_prediction_data.py`` (never the test split, never
-the CARLA recording), chooses a modest training set per agent kind by window category (turning,
-accelerating, braking, cruising, standing, jumps), fits one GP per output group (lon, lat, yaw
-deviation from constant velocity) with hyperparameters by marginal likelihood: restarts on a
-subset, then a final optimisation on the whole set from the best of them, picks inducing points
+Reads ``train.npz`` written by ``scripts/collect_prediction_data.py`` (never the test split; with
+``--carla-share`` also windows of the CARLA recording's training vehicles
+``recorded.CARLA_TRAIN_VEHICLES``, never its check vehicles; never the NGSIM US-101 tracks, which
+are the benchmark's transfer check), adds tracker-like noise to the training histories
+(``prediction/augment.py``), chooses a modest training set per agent kind by window category
+(turning, accelerating, braking, cruising, standing, jumps), fits one GP per output group (lon,
+lat, yaw deviation from the extrapolation) with hyperparameters by marginal likelihood: restarts on
+a subset, then a final optimisation on the whole set from the best of them, picks inducing points
 for the fast variance and writes the model file. It then checks the NumPy inference against
 scikit-learn's own prediction and prints the results.
 
     python scripts/train_predictors.py                       # both kinds, into the package
+    # the shipped vehicle model (about 17 min on a loaded 2-core machine):
+    python scripts/train_predictors.py --kinds vehicle --val-seeds 3 --n 700 --carla-share 0.4 \
+        --subset 300 --restarts 1 --final-iter 60 --base cv --vel-steps 14 --speed-steps 7 14 \
+        --noise-pos 0.02 --noise-yaw 0.01 --noise-speed 0.1
     python scripts/train_predictors.py --val-seeds 3 --out /tmp/m --n 800   # design experiments
 
 With ``--val-seeds`` those training seeds are held out and the model is scored on them against

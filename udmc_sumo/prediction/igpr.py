@@ -12,10 +12,11 @@ The predictive variance of an exact GP costs a solve with the full n x n factor 
 pivoted Cholesky when training (Quinonero-Candela & Rasmussen 2005): with the kernel row to the
 inducing points (a column subset of the row the mean needs anyway) it costs one m x m product.
 It equals the exact variance when m = n; ``scripts/train_predictors.py`` sizes m per group (the
-smallest of 200..700 within 5% of the exact std for 95% of held-out windows) and prints the
-deviation. Variances include the fitted white noise, so they describe
-where the true future lies, not only where the mean function does. The m x m matrix ``P`` of
-that variance is computed when training and stored in the file: loading factorises nothing.
+smallest of 200..300 within 5% of the exact std for 95% of held-out windows, else 300: the stored m
+x m matrix and the time grow as m^2) and prints the deviation. Variances include the fitted white
+noise, so they describe where the true future lies, not only where the mean function does. The m x
+m matrix ``P`` of that variance is computed when training and stored in the file: loading
+factorises nothing.
 
 Fallback where the model does not know: the learned deviation is scaled by
 ``(1 - var_f / a^2)^shrink`` (``var_f`` the latent variance on the group's first
