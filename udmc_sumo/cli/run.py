@@ -17,6 +17,7 @@ from udmc_sumo.cli.common import (
     seed_arg,
 )
 from udmc_sumo.cli.driver_options import add_driver_options, driver_options
+from udmc_sumo.cli.plant_options import add_plant_options, plant_config
 
 
 def add_parser(sub: Any) -> None:
@@ -40,6 +41,7 @@ def add_parser(sub: Any) -> None:
                      help="stop after S simulated seconds (default: the scenario's limit)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     add_driver_options(run)
+    add_plant_options(run)
     add_verbose(run)
     run.set_defaults(func=command)
 
@@ -54,6 +56,7 @@ def command(args: argparse.Namespace) -> int:
     seed = scenario.seed if args.seed is None else args.seed
     out = args.out or Path("runs") / f"{scenario.name}-{args.driver}-s{seed}"
     check_run_folder(out)
+    plant = plant_config(args)
     try:
         driver = make_driver(args.driver, **driver_options(args))
     except ValueError as exc:
@@ -62,7 +65,7 @@ def command(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         result = run_episode(scenario, driver, seed, out_dir=out, gui=args.gui,
-                             max_time=args.max_time, progress=progress)
+                             max_time=args.max_time, plant=plant, progress=progress)
     finally:
         progress.done()
     s = result.summary

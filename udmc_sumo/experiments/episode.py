@@ -44,6 +44,7 @@ from udmc_sumo.scenario import SEED_MAX, Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
 from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
+from udmc_sumo.sim.plant import Plant, PlantConfig
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic, plan_agents
 from udmc_sumo.vehicle import VehicleParams
@@ -80,6 +81,7 @@ class _Loop:
     metrics: EpisodeMetrics | None = None
     warnings: list[str] = field(default_factory=list)
     signal: str = ""
+    plant: dict[str, Any] = field(default_factory=dict)
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -147,14 +149,16 @@ def run_episode(
     stop_on_collision: bool = True,
     observer_config: ObserverConfig = ObserverConfig(),
     vehicle: VehicleParams = VehicleParams(),
+    plant: PlantConfig | None = None,
     progress: Progress | None = None,
 ) -> EpisodeResult:
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
     ``max_time`` cuts the scenario's own duration limit short (smoke tests); ``seed`` defaults to
-    the scenario's. SIGINT and SIGTERM end the episode between two steps: its files are written
-    and ``Interrupted`` (carrying the result) is raised; the previous signal handlers are back
-    when this returns.
+    the scenario's. ``plant`` is the simulated ego when it is not ``vehicle`` itself (moved-mode
+    drivers only; its parameter draw is seeded by ``seed`` unless it has its own). SIGINT and
+    SIGTERM end the episode between two steps: its files are written and ``Interrupted``
+    (carrying the result) is raised; the previous signal handlers are back when this returns.
     """
     _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
@@ -178,10 +182,12 @@ def run_episode(
                                    log_file=None if out_dir is None else out_dir / SUMO_LOG_FILE)
             loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
             loop.warnings = warnings
+            ego_plant = Plant.build(plant or PlantConfig(), vehicle, dt, seed)
+            loop.plant = ego_plant.describe()
             goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
             try:
                 with SumoSession(config) as session:
-                    ego = Ego(session, vehicle, driver.ego_mode)
+                    ego = Ego(session, vehicle, driver.ego_mode, ego_plant)
                     ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
                     traffic = Traffic(session, network, scenario, route, seed, agents)
                     with session.quiet():
@@ -245,6 +251,9 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
                 loop.end_reason = "collision"
                 break
         ego.apply(command.control)
+        applied = ego.applied_control
+        if applied is not None:  # what moved the ego: the command after the plant's actuators
+            loop.rows[-1].update(a_applied=float(applied[0]), delta_applied=float(applied[1]))
         session.step()
         collided = _ego_collisions(api, obs.time + session.config.step_length)
         loop.collisions += collided
@@ -337,6 +346,7 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         log.warning("%d solver failure(s): the driver fell back to its safe control there",
                     summary["solver_failures"])
     summary["warnings"] = list(loop.warnings)
+    summary["plant"] = loop.plant
     if loop.signal:
         summary["signal"] = loop.signal
     if out_dir is not None:

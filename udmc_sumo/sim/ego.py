@@ -1,8 +1,9 @@
 """The ego vehicle in SUMO: inserted with its full route, then driven by SUMO or moved by us.
 
-In ``EgoMode.MOVED`` the Driver's control ``[a, delta]`` is integrated with the dynamic bicycle
-model (``udmc_sumo.vehicle``, the same function the MPC uses) and the ego is placed at the new
-pose with ``moveToXY``, so SUMO's traffic sees it where the model says it is and reacts to it.
+In ``EgoMode.MOVED`` the Driver's control ``[a, delta]`` is integrated by the ``Plant``
+(``sim.plant``: the dynamic bicycle model of the MPC, with the plant's own parameters and
+actuators) and the ego is placed at the new pose with ``moveToXY``, so SUMO's traffic sees it
+where the plant says it is and reacts to it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from udmc_sumo.sim.convert import (
     wrap_angle,
     yaw_from_sumo,
 )
-from udmc_sumo.vehicle import VehicleParams, step_numpy
+from udmc_sumo.sim.plant import Plant, PlantConfig
+from udmc_sumo.vehicle import VehicleParams
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.routing import Route
@@ -42,11 +44,14 @@ class EgoLostError(RuntimeError):
 
 
 class Ego:
-    def __init__(self, session: SumoSession, params: VehicleParams, mode: EgoMode) -> None:
+    def __init__(self, session: SumoSession, params: VehicleParams, mode: EgoMode,
+                 plant: Plant | None = None) -> None:
         self.session = session
         self.params = params
         self.mode = mode
         self.dt = session.config.step_length
+        self.plant = plant or Plant(PlantConfig(), params, self.dt)
+        """What moves the ego in moved mode (default: the controller's own model)."""
         self._state = np.zeros(6)
         self._accel = 0.0
         self.arrived = False
@@ -106,6 +111,11 @@ class Ego:
     def accel(self) -> float:
         return self._accel
 
+    @property
+    def applied_control(self) -> np.ndarray | None:
+        """Moved mode: the control ``[a, delta]`` the plant applied in the last step."""
+        return self.plant.applied.copy() if self.mode is EgoMode.MOVED else None
+
     def sync_from_sumo(self) -> None:
         """SUMO mode: SUMO moved the ego; read where it went (vy = 0: SUMO has no side slip).
         Moved mode: give the ego back its route if SUMO's mapping cut it short."""
@@ -142,11 +152,7 @@ class Ego:
             return
         if control is None:
             raise ValueError("a Driver in moved mode must return a control")
-        nxt = step_numpy(self._state, np.asarray(control, dtype=float), self.params, self.dt)
-        if nxt[3] < 0.0:
-            # The model is for forward driving; a braking command stops the car, never reverses.
-            nxt[3] = 0.0
-            nxt[4] = nxt[5] = 0.0
+        nxt = self.plant.step(self._state, np.asarray(control, dtype=float))
         nxt[2] = wrap_angle(nxt[2])
         self._accel = (nxt[3] - self._state[3]) / self.dt
         self._state = nxt
