@@ -99,3 +99,18 @@ def test_bad_plant_option_is_one_line_exit_2(tmp_path: Path,
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "model_error" in err[0]
     assert not (tmp_path / "r").exists()
+
+
+def test_plant_options_with_a_sumo_driven_ego_are_named_and_recorded(
+        caplog: pytest.LogCaptureFixture) -> None:
+    from udmc_sumo.drivers import make_driver
+    from udmc_sumo.experiments.episode import run_episode
+    from udmc_sumo.scenario import load_scenario
+
+    cfg = PlantConfig(actuator_lag_s=0.1)
+    with caplog.at_level("WARNING"):
+        result = run_episode(load_scenario("roundabout"), make_driver("sumo"), max_time=0.5,
+                             plant=cfg)
+    assert "plant options have no effect" in caplog.text
+    assert result.summary["plant"]["config"] == cfg.as_dict()
+    assert "a_applied" not in result.steps

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from udmc_sumo import __version__
-from udmc_sumo.driver import Command, Driver, DriverContext
+from udmc_sumo.driver import Command, Driver, DriverContext, EgoMode
 from udmc_sumo.experiments.run_folder import (
     STEPS_FILE,
     SUMMARY_FILE,
@@ -183,6 +183,9 @@ def run_episode(
             loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
             loop.warnings = warnings
             ego_plant = Plant.build(plant or PlantConfig(), vehicle, dt, seed)
+            if not ego_plant.config.is_ideal and driver.ego_mode is not EgoMode.MOVED:
+                log.warning("the plant options have no effect: driver %s does not move the "
+                            "ego by a model (SUMO drives it)", driver.name)
             loop.plant = ego_plant.describe()
             goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
             try:
