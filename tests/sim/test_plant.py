@@ -101,6 +101,7 @@ def test_bad_plant_option_is_one_line_exit_2(tmp_path: Path,
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow  # a closed-loop SUMO run
 def test_plant_options_with_a_sumo_driven_ego_are_named_and_recorded(
         caplog: pytest.LogCaptureFixture) -> None:
     from udmc_sumo.drivers import make_driver

@@ -67,6 +67,7 @@ def test_without_the_mass_the_fit_is_one_of_a_scaled_family(tmp_path: Path) -> N
     assert r.notes
 
 
+@pytest.mark.slow  # a closed-loop SUMO run
 def test_closed_loop_log_gives_the_plants_parameters_not_the_controllers(
         tmp_path: Path) -> None:
     """mix_t_u (a T-junction turn and a U-turn): the first 30 s, 70 % of it fitted."""
