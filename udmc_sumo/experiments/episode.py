@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from udmc_sumo import __version__
-from udmc_sumo.driver import Command, Driver, DriverContext
+from udmc_sumo.driver import Command, Driver, DriverContext, EgoMode
 from udmc_sumo.experiments.provenance import provenance
 from udmc_sumo.experiments.run_folder import (
     STEPS_FILE,
@@ -47,6 +47,7 @@ from udmc_sumo.scenario import SEED_MAX, Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
 from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
+from udmc_sumo.sim.plant import Plant, PlantConfig
 from udmc_sumo.sim.scene import SceneReader
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic, plan_agents
@@ -85,6 +86,7 @@ class _Loop:
     warnings: list[str] = field(default_factory=list)
     signal: str = ""
     scene: SceneLog | None = None
+    plant: dict[str, Any] = field(default_factory=dict)
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -152,6 +154,7 @@ def run_episode(
     stop_on_collision: bool = True,
     observer_config: ObserverConfig = ObserverConfig(),
     vehicle: VehicleParams = VehicleParams(),
+    plant: PlantConfig | None = None,
     progress: Progress | None = None,
     log_scene: bool = True,
     sumo_args: tuple[str, ...] = (),
@@ -159,10 +162,12 @@ def run_episode(
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
     ``max_time`` cuts the scenario's own duration limit short (smoke tests); ``seed`` defaults to
-    the scenario's. SIGINT and SIGTERM end the episode between two steps: its files are written
-    and ``Interrupted`` (carrying the result) is raised; the previous signal handlers are back
-    when this returns. ``log_scene`` keeps the whole scene for the run folder (no effect
-    without ``out_dir``); ``sumo_args`` are further SUMO options (``SessionConfig.extra_args``).
+    the scenario's. ``plant`` is the simulated ego when it is not ``vehicle`` itself (moved-mode
+    drivers only; its parameter draw is seeded by ``seed`` unless it has its own). SIGINT and
+    SIGTERM end the episode between two steps: its files are written and ``Interrupted``
+    (carrying the result) is raised; the previous signal handlers are back when this returns.
+    ``log_scene`` keeps the whole scene for the run folder (no effect without ``out_dir``);
+    ``sumo_args`` are further SUMO options (``SessionConfig.extra_args``).
     """
     _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
@@ -187,10 +192,15 @@ def run_episode(
                                    extra_args=tuple(sumo_args))
             loop.metrics = EpisodeMetrics(network, route, vehicle, dt)
             loop.warnings = warnings
+            ego_plant = Plant.build(plant or PlantConfig(), vehicle, dt, seed)
+            if not ego_plant.config.is_ideal and driver.ego_mode is not EgoMode.MOVED:
+                log.warning("the plant options have no effect: driver %s does not move the "
+                            "ego by a model (SUMO drives it)", driver.name)
+            loop.plant = ego_plant.describe()
             goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
             try:
                 with SumoSession(config) as session:
-                    ego = Ego(session, vehicle, driver.ego_mode)
+                    ego = Ego(session, vehicle, driver.ego_mode, ego_plant)
                     ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
                     traffic = Traffic(session, network, scenario, route, seed, agents)
                     with session.quiet():
@@ -259,6 +269,9 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
                 loop.end_reason = "collision"
                 break
         ego.apply(command.control)
+        applied = ego.applied_control
+        if applied is not None:  # what moved the ego: the command after the plant's actuators
+            loop.rows[-1].update(a_applied=float(applied[0]), delta_applied=float(applied[1]))
         session.step()
         collided = _ego_collisions(api, obs.time + session.config.step_length)
         loop.collisions += collided
@@ -355,6 +368,7 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         log.warning("%d solver failure(s): the driver fell back to its safe control there",
                     summary["solver_failures"])
     summary["warnings"] = list(loop.warnings)
+    summary["plant"] = loop.plant
     if loop.signal:
         summary["signal"] = loop.signal
     if out_dir is not None:
