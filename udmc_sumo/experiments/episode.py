@@ -53,6 +53,9 @@ log = logging.getLogger(__name__)
 Progress = Callable[[float, float, float], None]
 """progress(sim_time [s], duration limit [s], distance to goal [m])"""
 
+ObservationFilter = Callable[[Observation], Observation]
+"""What the Driver is given instead of the true Observation (``sim.perturb``)."""
+
 SNAP_WARNING_M = 2.0
 """[m] a start or goal point this far from the lane it is taken on is worth a warning"""
 
@@ -148,13 +151,15 @@ def run_episode(
     observer_config: ObserverConfig = ObserverConfig(),
     vehicle: VehicleParams = VehicleParams(),
     progress: Progress | None = None,
+    observation_filter: ObservationFilter | None = None,
 ) -> EpisodeResult:
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
     ``max_time`` cuts the scenario's own duration limit short (smoke tests); ``seed`` defaults to
     the scenario's. SIGINT and SIGTERM end the episode between two steps: its files are written
     and ``Interrupted`` (carrying the result) is raised; the previous signal handlers are back
-    when this returns.
+    when this returns. ``observation_filter`` changes what the Driver sees (V2X perturbations);
+    the metrics and the step log keep the true Observation.
     """
     _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
@@ -196,7 +201,7 @@ def run_episode(
                             network=network, route=route, dt=dt, vehicle=vehicle,
                             target_speed=scenario.target_speed, seed=seed))
                     _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
-                                 stop_on_collision, progress, guard)
+                                 stop_on_collision, progress, guard, observation_filter)
             except Interrupted:  # raised in the driver's reset
                 loop.end_reason = "interrupted"
             except BaseException as exc:
@@ -215,7 +220,7 @@ def run_episode(
 def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Driver,
                  scenario: Scenario, loop: _Loop, goal_xy: np.ndarray, limit: float,
                  stop_on_collision: bool, progress: Progress | None,
-                 guard: InterruptGuard) -> None:
+                 guard: InterruptGuard, observation_filter: ObservationFilter | None) -> None:
     api = session.api
     report_every = max(1, round(0.5 / session.config.step_length))
     while True:
@@ -230,8 +235,9 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
         if obs.time >= limit - 1e-9:
             loop.end_reason = "time_limit"
             break
+        seen = obs if observation_filter is None else observation_filter(obs)
         t0 = time.perf_counter()
-        command = driver.step(obs)
+        command = driver.step(seen)
         loop.step_ms.append((time.perf_counter() - t0) * 1e3)
         loop.rows.append(_row(obs, command, ego, loop.step_ms[-1]))
         if loop.metrics is not None:

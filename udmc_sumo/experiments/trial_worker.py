@@ -1,0 +1,138 @@
+"""One trial in a process of its own: ``execute_trial`` starts
+``python -m udmc_sumo.experiments.trial_worker`` and turns whatever happens to it into a record.
+
+libsumo runs one simulation per process, and a trial may hang or take its process down (a
+crash in SUMO or a solver); a fresh child per trial keeps every trial apart. The child writes
+its record atomically to a result file; the parent records ``timeout`` when the child outlives
+the wall-time limit (it is killed) and ``worker died`` when it ends without a record.
+``subprocess`` rather than ``multiprocessing``: Dask's worker processes are daemons, which may
+not have ``multiprocessing`` children, and the same function serves both executors.
+
+``UDMC_SUMO_TRIAL_FAULT=KIND[:SEED]`` (tests only) makes the child of every trial, or of the
+trials with that seed, fail on purpose: ``exit`` (``os._exit``, a dying worker), ``hang``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from udmc_sumo.experiments.trials import Trial, failure_record
+
+FAULT_ENV = "UDMC_SUMO_TRIAL_FAULT"
+WORKER_LOG = "worker.log"
+EXIT_WORKER_FAULT = 70
+
+_live: set[subprocess.Popen[bytes]] = set()
+_live_lock = threading.Lock()
+
+
+def execute_trial(trial: Trial, runs_root: Path, time_limit_s: float | None) -> dict[str, Any]:
+    """Run ``trial`` in a child process; its record, also when the child fails."""
+    run_dir = Path(runs_root) / trial.run_name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    fd, result_name = tempfile.mkstemp(prefix=".result-", suffix=".json", dir=run_dir)
+    os.close(fd)
+    result_file = Path(result_name)
+    result_file.unlink()
+    t0 = time.perf_counter()
+    cmd = [sys.executable, "-m", "udmc_sumo.experiments.trial_worker",
+           json.dumps(trial.to_dict()), str(run_dir), str(result_file)]
+    try:
+        with open(run_dir / WORKER_LOG, "wb") as log_file:
+            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_file,
+                                    stderr=subprocess.STDOUT)
+            with _live_lock:
+                _live.add(proc)
+            try:
+                code = proc.wait(timeout=time_limit_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+                return failure_record(trial, "timeout", f"still running after "
+                                      f"{time_limit_s:g} s of wall time; killed",
+                                      time.perf_counter() - t0)
+            finally:
+                with _live_lock:
+                    _live.discard(proc)
+        if result_file.is_file():
+            return json.loads(result_file.read_text(encoding="utf-8"))
+        tail = _last_line(run_dir / WORKER_LOG)
+        return failure_record(trial, "worker died", f"exit code {code}" +
+                              (f": {tail}" if tail else ""), time.perf_counter() - t0)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            result_file.unlink()
+
+
+def stop_all_trials(grace_s: float = 5.0) -> None:
+    """Ask every child of this process to stop (SIGTERM: it writes its partial run), then kill
+    those still running after ``grace_s``."""
+    with _live_lock:
+        procs = list(_live)
+    for p in procs:
+        with contextlib.suppress(OSError):
+            p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return lines[-1][:300] if lines else ""
+
+
+def _inject_fault(trial: Trial) -> None:
+    spec = os.environ.get(FAULT_ENV, "")
+    if not spec:
+        return
+    kind, _, seed = spec.partition(":")
+    if seed and int(seed) != trial.seed:
+        return
+    if kind == "exit":
+        os._exit(EXIT_WORKER_FAULT)
+    if kind == "hang":
+        time.sleep(1e6)
+
+
+def _main(argv: list[str]) -> int:
+    import logging
+
+    from udmc_sumo.experiments.run_folder import write_text_atomic
+    from udmc_sumo.experiments.signals import Interrupted
+    from udmc_sumo.experiments.trials import run_trial
+
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    trial = Trial.from_dict(json.loads(argv[0]))
+    run_dir, result_file = Path(argv[1]), Path(argv[2])
+    _inject_fault(trial)
+    t0 = time.perf_counter()
+    try:
+        record = run_trial(trial, run_dir)
+    except Interrupted as exc:
+        return exc.exit_code  # stopped with the sweep: not a result, run again next time
+    except Exception as exc:
+        logging.getLogger(__name__).exception("trial %s", trial.key)
+        record = failure_record(trial, "error", f"{type(exc).__name__}: {exc}",
+                                time.perf_counter() - t0)
+    write_text_atomic(result_file, json.dumps(record, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))

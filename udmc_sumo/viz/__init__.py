@@ -1,0 +1,1 @@
+"""Figures; the only package that imports matplotlib (lazily, Agg backend)."""
