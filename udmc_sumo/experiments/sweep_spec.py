@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from udmc_sumo.experiments.trials import TrafficOverride, Trial
+from udmc_sumo.scenario.model import SEED_MAX
 from udmc_sumo.sim.perturb import Perturbation
 
 TABLE_V_SCENARIOS = ("ml_acc", "roundabout", "sig_inter", "mix_t_u")
@@ -94,8 +95,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             seeds = tuple(int(v) for v in text.split(","))
     except ValueError:
         raise ValueError(f"expected N, A-B or A,B,C, got {text!r}") from None
-    if not seeds or min(seeds) < 0 or max(seeds) > 2**31 - 1:
-        raise ValueError(f"no seeds in [0, 2^31 - 1] in {text!r}")
+    if not seeds or min(seeds) < 0 or max(seeds) > SEED_MAX:
+        raise ValueError(f"no seeds in [0, {SEED_MAX}] in {text!r}")
     return seeds
 
 
@@ -135,6 +136,8 @@ def read_sweep_file(path: Path, parse_variant: VariantParser,
             seeds = data["seeds"]
             spec["seeds"] = parse_seeds(seeds) if isinstance(seeds, str) else \
                 tuple(_numbers(seeds, int))
+            if not all(0 <= v <= SEED_MAX for v in spec["seeds"]):
+                raise ValueError(f"seeds must be in [0, {SEED_MAX}]")
         if "max_time_s" in data:
             spec["max_time"] = float(_numbers([data["max_time_s"]], float)[0])
     except (ValueError, TypeError) as exc:

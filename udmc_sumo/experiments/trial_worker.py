@@ -49,7 +49,7 @@ def execute_trial(trial: Trial, runs_root: Path, time_limit_s: float | None) -> 
     try:
         with open(run_dir / WORKER_LOG, "wb") as log_file:
             proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_file,
-                                    stderr=subprocess.STDOUT)
+                                    stderr=subprocess.STDOUT, env=_child_env())
             with _live_lock:
                 _live.add(proc)
             try:
@@ -71,6 +71,14 @@ def execute_trial(trial: Trial, runs_root: Path, time_limit_s: float | None) -> 
     finally:
         with contextlib.suppress(FileNotFoundError):
             result_file.unlink()
+
+
+def _child_env() -> dict[str, str]:
+    """This process's environment, with this very copy of the package first on the path: the
+    child runs the code the sweep was started with, also from a checkout."""
+    here = str(Path(__file__).resolve().parents[2])
+    path = os.environ.get("PYTHONPATH", "")
+    return {**os.environ, "PYTHONPATH": here + (os.pathsep + path if path else "")}
 
 
 def stop_all_trials(grace_s: float = 5.0) -> None:
