@@ -72,11 +72,12 @@ class SweepSpec:
     max_time: float | None = None
 
     def trials(self) -> list[Trial]:
-        """Every trial, in a stable order (scenario, variant, parameters, seed)."""
+        """Every trial, in a stable order: seed first, so that a sweep stopped part-way has
+        covered every scenario, variant and parameter value about equally."""
         out = []
-        for scenario, variant, vehicles, pos, spd, lat, drop, seed in itertools.product(
-                self.scenarios, self.variants, self.vehicles, self.position_sd_m,
-                self.speed_sd_mps, self.latency_steps, self.drop_probability, self.seeds):
+        for seed, scenario, variant, vehicles, pos, spd, lat, drop in itertools.product(
+                self.seeds, self.scenarios, self.variants, self.vehicles, self.position_sd_m,
+                self.speed_sd_mps, self.latency_steps, self.drop_probability):
             out.append(Trial(scenario=scenario, driver=variant.driver, options=variant.options,
                              variant=variant.label, seed=seed,
                              traffic=TrafficOverride(vehicles, *self.spawn_m),
