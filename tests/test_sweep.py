@@ -116,6 +116,7 @@ def test_sweep_killed_part_way_resumes_each_trial_exactly_once(tmp_path: Path) -
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
     first = set(records(out))
+    assert f"sweep stopped by SIGTERM; {len(first)} finished trial(s) are stored" in err
     assert 1 <= len(first) < 4
     again = cli("sweep", "--out", str(out), "--seeds", "0-3", *TINY)
     assert again.returncode == 0, again.stderr
@@ -187,3 +188,35 @@ def test_compare_writes_tables_iii_and_iv(tmp_path: Path) -> None:
     assert (tmp_path / "table_iv.csv").is_file() and (tmp_path / "compare.md").is_file()
     assert json.loads(next((tmp_path / "trials").glob("*.json")).read_text())["trial"][
         "traffic"]["vehicles"] is None  # the scenarios' own traffic
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")  # a zombie has ended; only its exit status waits
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_trial_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
+    code = ("import sys; from pathlib import Path; "
+            "from udmc_sumo.experiments.trial_worker import execute_trial; "
+            "from udmc_sumo.experiments.trials import Trial; "
+            "execute_trial(Trial('ml_acc', 'sumo'), Path(sys.argv[1]), None)")
+    parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT,
+                              env={**os.environ, FAULT_ENV: "hang"})
+    children: list[int] = []
+    deadline = time.monotonic() + 60
+    while not children and time.monotonic() < deadline:
+        time.sleep(0.2)
+        text = Path(f"/proc/{parent.pid}/task/{parent.pid}/children").read_text()
+        children = [int(p) for p in text.split()]
+    assert children, "the trial child did not start"
+    time.sleep(1.0)  # past the child's imports: its parent watch is running
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 20
+    while _alive(children[0]) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not _alive(children[0])

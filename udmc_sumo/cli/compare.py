@@ -15,7 +15,7 @@ SEEDS = "0-4"
 
 
 def add_parser(sub: Any) -> None:
-    from udmc_sumo.cli.sweep import _list, _seeds, add_execution_options
+    from udmc_sumo.cli.sweep import add_execution_options, list_arg, seeds_arg
 
     p = sub.add_parser("compare", help="methods and ablations as the paper's Tables III and IV",
                        description="Runs every variant on every scenario and seed (the scenarios' "
@@ -28,14 +28,14 @@ def add_parser(sub: Any) -> None:
                         "method of Table IV)")
     p.add_argument("--ablation", action="append", default=None, metavar="VARIANT",
                    help="a variant for Table IV (repeat); --ablation none for no Table IV")
-    p.add_argument("--scenarios", type=_list(str), default=None, metavar="A,B")
-    p.add_argument("--seeds", type=_seeds, default=_seeds(SEEDS), help="N, A-B or A,B,C")
+    p.add_argument("--scenarios", type=list_arg(str), default=None, metavar="A,B")
+    p.add_argument("--seeds", type=seeds_arg, default=seeds_arg(SEEDS), help="N, A-B or A,B,C")
     add_execution_options(p)
     p.set_defaults(func=command)
 
 
 def command(args: argparse.Namespace) -> int:
-    from udmc_sumo.cli.sweep import _check_scenarios, run_trials
+    from udmc_sumo.cli.sweep import SweepStopped, check_scenarios, run_trials
     from udmc_sumo.cli.variants import parse_variant
     from udmc_sumo.experiments.compare_tables import write_compare_tables
     from udmc_sumo.experiments.sweep_spec import TABLE_V_SCENARIOS, SweepSpec
@@ -47,12 +47,15 @@ def command(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     scenarios = args.scenarios or TABLE_V_SCENARIOS
-    _check_scenarios(scenarios)
+    check_scenarios(scenarios)
     unique = {v.label: v for v in variant_of.values()}
     spec = SweepSpec(scenarios=scenarios, variants=tuple(unique.values()), seeds=args.seeds,
                      vehicles=(None,), spawn_m=(None, None), max_time=args.max_time)
     trials = spec.trials()
-    outcome = run_trials(trials, args)
+    try:
+        outcome = run_trials(trials, args)
+    except SweepStopped as exc:
+        return exc.code
     text, written = write_compare_tables(
         args.out, [variant_of[m].label for m in methods], [variant_of[a].label for a in ablations],
         keys={t.key for t in trials})

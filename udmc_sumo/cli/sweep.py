@@ -18,7 +18,7 @@ from udmc_sumo.cli.common import (
 )
 
 
-def _seeds(text: str) -> tuple[int, ...]:
+def seeds_arg(text: str) -> tuple[int, ...]:
     from udmc_sumo.experiments.sweep_spec import parse_seeds
 
     try:
@@ -27,7 +27,7 @@ def _seeds(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _list(kind: type) -> Any:
+def list_arg(kind: type) -> Any:
     def parse(text: str) -> tuple[Any, ...]:
         try:
             return tuple(kind(v) for v in text.split(","))
@@ -66,22 +66,22 @@ def add_parser(sub: Any) -> None:
                        "only the trials missing from --out.")
     p.add_argument("--spec", type=Path, default=None, metavar="FILE",
                    help="a TOML sweep file; the options below override what it says")
-    p.add_argument("--scenarios", type=_list(str), default=None, metavar="A,B",
+    p.add_argument("--scenarios", type=list_arg(str), default=None, metavar="A,B",
                    help="built-in names or .toml files")
     p.add_argument("--driver", action="append", default=None, metavar="VARIANT",
                    help="a driver with options, e.g. 'udmc --no-ttc' (repeat for several)")
-    p.add_argument("--seeds", type=_seeds, default=None, help="N, A-B or A,B,C")
-    p.add_argument("--vehicles", type=_list(int), default=None, metavar="N[,M]",
+    p.add_argument("--seeds", type=seeds_arg, default=None, help="N, A-B or A,B,C")
+    p.add_argument("--vehicles", type=list_arg(int), default=None, metavar="N[,M]",
                    help="random vehicles (each value is swept)")
-    p.add_argument("--spawn-range", type=_list(float), default=None, metavar="MIN,MAX",
+    p.add_argument("--spawn-range", type=list_arg(float), default=None, metavar="MIN,MAX",
                    help="[m] distance from the ego where random vehicles are spawned")
-    p.add_argument("--position-noise", type=_list(float), default=None, metavar="SD[,SD]",
+    p.add_argument("--position-noise", type=list_arg(float), default=None, metavar="SD[,SD]",
                    help="[m] Gaussian noise on agents' observed positions")
-    p.add_argument("--speed-noise", type=_list(float), default=None, metavar="SD[,SD]",
+    p.add_argument("--speed-noise", type=list_arg(float), default=None, metavar="SD[,SD]",
                    help="[m/s] Gaussian noise on agents' observed speeds")
-    p.add_argument("--latency-steps", type=_list(int), default=None, metavar="K[,K]",
+    p.add_argument("--latency-steps", type=list_arg(int), default=None, metavar="K[,K]",
                    help="the Driver sees the agents K control steps late (0.05 s each)")
-    p.add_argument("--drop-probability", type=_list(float), default=None, metavar="P[,P]",
+    p.add_argument("--drop-probability", type=list_arg(float), default=None, metavar="P[,P]",
                    help="probability an agent's observation is lost in a step")
     add_execution_options(p)
     p.set_defaults(func=command)
@@ -119,11 +119,11 @@ def build_spec(args: argparse.Namespace) -> Any:
         spec.trials()  # every value's own check
     except (SweepSpecError, ValueError) as exc:
         raise UsageError(str(exc)) from None
-    _check_scenarios(spec.scenarios)
+    check_scenarios(spec.scenarios)
     return spec
 
 
-def _check_scenarios(names: tuple[str, ...]) -> None:
+def check_scenarios(names: tuple[str, ...]) -> None:
     from udmc_sumo.scenario import load_scenario
 
     for name in names:
@@ -150,6 +150,7 @@ def executor(args: argparse.Namespace) -> Any:
 
 def run_trials(trials: list[Any], args: argparse.Namespace) -> Any:
     """Run what is missing of ``trials`` into ``args.out`` with a progress bar; the outcome."""
+    from udmc_sumo.experiments.signals import Interrupted
     from udmc_sumo.experiments.sweep import DEFAULT_TRIAL_TIME_LIMIT_S, run_sweep
     from udmc_sumo.experiments.trial_store import TrialStore
 
@@ -174,15 +175,34 @@ def run_trials(trials: list[Any], args: argparse.Namespace) -> Any:
     try:
         return run_sweep(trials, args.out, ex, retry_failed=args.retry_failed,
                          time_limit_s=limit, on_record=on_record)
+    except Interrupted as exc:
+        if bar is not None:
+            bar.close()
+            bar = None
+        stored = len(TrialStore(args.out).records())
+        print(f"udmc-sumo: sweep stopped by {exc.name}; {stored} finished trial(s) are stored in "
+              f"{args.out}: the same command runs the rest", file=sys.stderr)
+        raise SweepStopped(exc.exit_code) from None
     finally:
         if bar is not None:
             bar.close()
 
 
+class SweepStopped(Exception):
+    """A signal ended the sweep (its message printed); ``code`` is the exit code."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
 def command(args: argparse.Namespace) -> int:
     spec = build_spec(args)
     trials = spec.trials()
-    outcome = run_trials(trials, args)
+    try:
+        outcome = run_trials(trials, args)
+    except SweepStopped as exc:
+        return exc.code
     print(f"sweep {args.out}: {outcome.total} trials, {outcome.skipped} already stored, "
           f"{outcome.ran} run ({outcome.failed} failed) in {outcome.wall_s / 60:.1f} min"
           + (f", {60 * outcome.ran / outcome.wall_s:.1f} trials/min" if outcome.ran else "")

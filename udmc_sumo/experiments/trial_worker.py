@@ -10,6 +10,7 @@ not have ``multiprocessing`` children, and the same function serves both executo
 
 ``UDMC_SUMO_TRIAL_FAULT=KIND[:SEED]`` (tests only) makes the child of every trial, or of the
 trials with that seed, fail on purpose: ``exit`` (``os._exit``, a dying worker), ``hang``.
+A child whose parent is gone ends itself (nobody would record its result).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from udmc_sumo.experiments.trials import Trial, failure_record
 FAULT_ENV = "UDMC_SUMO_TRIAL_FAULT"
 WORKER_LOG = "worker.log"
 EXIT_WORKER_FAULT = 70
+EXIT_ORPHANED = 71
 
 _live: set[subprocess.Popen[bytes]] = set()
 _live_lock = threading.Lock()
@@ -45,7 +47,7 @@ def execute_trial(trial: Trial, runs_root: Path, time_limit_s: float | None) -> 
     result_file.unlink()
     t0 = time.perf_counter()
     cmd = [sys.executable, "-m", "udmc_sumo.experiments.trial_worker",
-           json.dumps(trial.to_dict()), str(run_dir), str(result_file)]
+           json.dumps(trial.to_dict()), str(run_dir), str(result_file), str(os.getpid())]
     try:
         with open(run_dir / WORKER_LOG, "wb") as log_file:
             proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_file,
@@ -118,6 +120,18 @@ def _inject_fault(trial: Trial) -> None:
         time.sleep(1e6)
 
 
+def _exit_with_parent(parent: int, poll_s: float = 1.0) -> None:
+    """End this child when ``parent``, the process that started it, is gone (a Dask worker
+    closed with its cluster, a sweep killed by SIGKILL): an orphaned trial would run on with no
+    one to record it. The pid comes from the parent, as it may be gone before this runs."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(EXIT_ORPHANED)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def _main(argv: list[str]) -> int:
     import logging
 
@@ -128,6 +142,7 @@ def _main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     trial = Trial.from_dict(json.loads(argv[0]))
     run_dir, result_file = Path(argv[1]), Path(argv[2])
+    _exit_with_parent(int(argv[3]))
     _inject_fault(trial)
     t0 = time.perf_counter()
     try:
