@@ -220,3 +220,18 @@ def test_a_trial_child_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     while _alive(children[0]) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not _alive(children[0])
+
+
+def test_failure_classes_name_the_other_party_and_the_place() -> None:
+    from udmc_sumo.experiments.sweep_report import failure_kinds
+
+    record = {"status": "ok", "reached_goal": False, "collisions": 2, "solver_failures": 3,
+              "rule_violations_by_kind": {"marking": 1, "red_light": 0},
+              "collision_events": [
+                  {"other_kind": "person", "in_junction": True},
+                  {"other_kind": "", "other_type": "DEFAULT_VEHTYPE", "in_junction": False}]}
+    assert failure_kinds(record) == ["collision with a pedestrian (junction)",
+                                      "collision with a vehicle (lane)",
+                                      "rule violation: marking", "solver fallbacks"]
+    assert failure_kinds({"status": "failed", "failure": "timeout"}) == [
+        "time-out (wall-time limit)"]

@@ -110,7 +110,7 @@ def robustness_table(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _failure_kinds(record: dict[str, Any]) -> list[str]:
+def failure_kinds(record: dict[str, Any]) -> list[str]:
     """Every class a record's trial falls in (empty for a clean success)."""
     kinds = []
     status = record.get("status")
@@ -118,8 +118,10 @@ def _failure_kinds(record: dict[str, Any]) -> list[str]:
         kinds.append({"timeout": "time-out (wall-time limit)",
                       "worker died": "worker died"}.get(record.get("failure", ""), "error"))
     for ev in record.get("collision_events") or ():
-        other = ev.get("other_kind") or ev.get("other_type") or "unknown"
-        other = "pedestrian" if other in ("person", "pedestrian") else other
+        # A contact SUMO alone reported has no kind, only SUMO's type of the other party.
+        other = ev.get("other_kind") or ("person" if "ped" in str(ev.get("other_type", ""))
+                                         .lower() else "vehicle")
+        other = "pedestrian" if other == "person" else other
         where = "junction" if ev.get("in_junction") else "lane" if "in_junction" in ev else "?"
         kinds.append(f"collision with a {other} ({where})")
     for kind, count in (record.get("rule_violations_by_kind") or {}).items():
@@ -136,7 +138,7 @@ def failure_classes(out: Path) -> pd.DataFrame:
     """Class, the number of trials in it, and one example trial's run folder and seed."""
     counts: dict[str, list[Any]] = {}
     for record in sorted(TrialStore(out).records().values(), key=lambda r: r["run_dir"]):
-        for kind in _failure_kinds(record):
+        for kind in failure_kinds(record):
             entry = counts.setdefault(kind, [0, record])
             entry[0] += 1
     rows = [{"Failure class": kind, "Trials": n,
