@@ -160,6 +160,8 @@ def test_hanging_trial_is_a_timeout(tmp_path: Path) -> None:
     report = cli("sweep-report", str(out), "--no-figures")
     assert "time-out (wall-time limit)" in report.stdout
     assert (out / "report.md").is_file() and (out / "report.csv").is_file()
+    index = (out / "index.html").read_text()  # the report's tables, then the trials' runs
+    assert "killed" in index and "Runs (0)" in index  # the hung trial left no run folder
 
 
 def test_dask_local_gives_the_pool_outcomes(tmp_path: Path) -> None:
@@ -186,6 +188,7 @@ def test_compare_writes_tables_iii_and_iv(tmp_path: Path) -> None:
     iii = (tmp_path / "table_iii.md").read_text()
     assert "| sumo" in iii and "ML-ACC" in iii and "0/1" in iii
     assert (tmp_path / "table_iv.csv").is_file() and (tmp_path / "compare.md").is_file()
+    assert "table_iii.md" in (tmp_path / "index.html").read_text()
     assert json.loads(next((tmp_path / "trials").glob("*.json")).read_text())["trial"][
         "traffic"]["vehicles"] is None  # the scenarios' own traffic
 

@@ -39,6 +39,7 @@ def command(args: argparse.Namespace) -> int:
     from udmc_sumo.cli.variants import parse_variant
     from udmc_sumo.experiments.compare_tables import write_compare_tables
     from udmc_sumo.experiments.sweep_spec import TABLE_V_SCENARIOS, SweepSpec
+    from udmc_sumo.viz.index import write_index
 
     methods = tuple(args.method or METHODS)
     ablations = () if args.ablation == ["none"] else tuple(args.ablation or ABLATIONS)
@@ -59,6 +60,7 @@ def command(args: argparse.Namespace) -> int:
     text, written = write_compare_tables(
         args.out, [variant_of[m].label for m in methods], [variant_of[a].label for a in ablations],
         keys={t.key for t in trials})
+    written = [*written, write_index(args.out)]
     print(text)
     print(f"{outcome.ran} trial(s) run ({outcome.failed} failed), {outcome.skipped} stored; "
           "written: " + ", ".join(str(p) for p in written))

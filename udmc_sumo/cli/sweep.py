@@ -212,11 +212,13 @@ def command(args: argparse.Namespace) -> int:
 
 def report_command(args: argparse.Namespace) -> int:
     from udmc_sumo.experiments.sweep_report import write_report
+    from udmc_sumo.viz.index import write_index
 
     try:
         text, written = write_report(args.dir, figures=not args.no_figures)
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from None
+    written = [*written, write_index(args.dir)]  # the tables above the runs' figures
     print(text)
     print("written: " + ", ".join(str(p) for p in written))
     return 0
