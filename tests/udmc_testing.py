@@ -27,6 +27,17 @@ TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
 """CARLA's Town03 from the shared data, or None: tests that need it skip."""
 TOWN03_MISSING = "CARLA Town03.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
 
+MINIMAL_SCENARIO = """
+name = "t"
+network = "ml_acc"
+target_speed_kmh = 36
+duration_s = 20
+[ego]
+start = [10.0, -1.75]
+goal = [200.0, -1.75]
+"""
+"""The smallest valid scenario file: the loader tests vary it."""
+
 # (start, start heading, goal) of the ego in networks/README.md.
 EGO = {
     "ml_acc": ((30.0, -5.25), 0.0, (413.75, 80.0)),

@@ -6,18 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from udmc_testing import MINIMAL_SCENARIO as GOOD
 
 from udmc_sumo.scenario import ScenarioError, load_scenario
 
-GOOD = """
-name = "t"
-network = "ml_acc"
-target_speed_kmh = 36
-duration_s = 20
-[ego]
-start = [10.0, -1.75]
-goal = [200.0, -1.75]
-"""
 VEHICLE = '\n[[vehicles]]\nid = "{id}"\nstart = [60, -1.75]\ngoal = [300, -1.75]\nspeed_kmh = 20\n'
 PEDESTRIAN = '\n[[pedestrians]]\nid = "p"\nstart = [{x}, 3]\ngoal = [10, 3]\n'
 LIGHT = '\n[[lights]]\nphases = [["red", {d}], ["green", 60]]\n'

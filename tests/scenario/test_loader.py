@@ -6,18 +6,9 @@ import math
 from pathlib import Path
 
 import pytest
+from udmc_testing import MINIMAL_SCENARIO as GOOD
 
 from udmc_sumo.scenario import ScenarioError, builtin_scenarios, load_scenario
-
-GOOD = """
-name = "t"
-network = "ml_acc"
-target_speed_kmh = 36
-duration_s = 20
-[ego]
-start = [10.0, -1.75]
-goal = [200.0, -1.75]
-"""
 
 
 def write(tmp_path: Path, text: str) -> Path:
