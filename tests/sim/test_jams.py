@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +49,9 @@ def test_bad_jam_fields_are_named(field: str, value: object) -> None:
 def test_no_builtin_scenario_lasts_as_long_as_the_jam_removal_time() -> None:
     # A scenario's scripted cars may wait at a red held for the whole episode (sig_inter's
     # crossing streams do): none can stand still for as long as the default removal time.
-    longest = max(load_scenario(p.stem).duration for p in builtin_dir("scenarios").glob("*.toml"))
+    # Read the files themselves: the Town03 ones load only where CARLA's map is.
+    longest = max(tomllib.loads(p.read_text(encoding="utf-8"))["duration_s"]
+                  for p in builtin_dir("scenarios").glob("*.toml"))
     assert SessionConfig(net_file=NET).jam_removal_time > longest
 
 
