@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 EXIT_RUN_FAILED = 1
@@ -15,27 +16,49 @@ class UsageError(Exception):
     """A bad command-line argument."""
 
 
+def number_arg(*, low: float | None = None, strict: bool = False,
+               what: str = "a number") -> Callable[[str], float]:
+    """An argparse type: a finite float, at least ``low`` (above it if ``strict``). nan compares
+    false with every limit, so it is refused rather than switching a limit off."""
+    bound = ("positive" if strict and low == 0 else f">= {low:g}" if low is not None else "")
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        ok = math.isfinite(value) and (low is None or (value > low if strict else value >= low))
+        if not ok:
+            need = f"{bound} and finite" if bound else "finite"
+            raise argparse.ArgumentTypeError(f"must be {need}, got {text!r}")
+        return value
+
+    return parse
+
+
+def integer_arg(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in ``[low, high]`` (no upper bound if ``high`` is None)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            need = f"in [{low}, {high}]" if high is not None else f">= {low}"
+            raise argparse.ArgumentTypeError(f"must be {need}, got {value}")
+        return value
+
+    return parse
+
+
 def seed_arg(text: str) -> int:
     from udmc_sumo.scenario import SEED_MAX
 
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"must be in [0, {SEED_MAX}], got {value}")
-    return value
+    return integer_arg(0, SEED_MAX)(text)
 
 
-def positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        # nan compares false with every limit: it would switch the time limit off.
-        raise argparse.ArgumentTypeError(f"must be positive and finite, got {text!r}")
-    return value
+positive_seconds = number_arg(low=0, strict=True, what="a number of seconds")
 
 
 def out_dir_arg(text: str) -> Path:

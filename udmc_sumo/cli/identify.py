@@ -4,33 +4,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
 
-from udmc_sumo.cli.common import EXIT_RUN_FAILED, UsageError, add_verbose
+from udmc_sumo.cli.common import (
+    EXIT_RUN_FAILED,
+    UsageError,
+    add_verbose,
+    integer_arg,
+    number_arg,
+)
+
+_POSITIVE = number_arg(low=0, strict=True)
 
 _UNITS = {"kf": "N/rad", "kr": "N/rad", "lf": "m", "lr": "m", "m": "kg", "Iz": "kg m^2"}
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be positive and finite, got {text!r}")
-    return value
-
-
-def _horizon(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if not 1 <= value <= 200:
-        raise argparse.ArgumentTypeError(f"must be in [1, 200], got {value}")
-    return value
 
 
 def add_parser(sub: Any) -> None:
@@ -49,17 +38,17 @@ def add_parser(sub: Any) -> None:
                         "yaw_rate, acceleration, steering (SI units, radians)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help='write {"params": {...}, "fit": {...}} to FILE')
-    p.add_argument("--wheelbase", type=_positive, default=d.wheelbase, metavar="L",
+    p.add_argument("--wheelbase", type=_POSITIVE, default=d.wheelbase, metavar="L",
                    help=f"lf + lr [m] (default {d.wheelbase:g})")
-    p.add_argument("--multi-step", type=_horizon, default=1, metavar="K",
+    p.add_argument("--multi-step", type=integer_arg(1, 200), default=1, metavar="K",
                    help="fit the K-step prediction error (default 1: one-step)")
-    p.add_argument("--mass", type=_positive, default=None, metavar="KG",
+    p.add_argument("--mass", type=_POSITIVE, default=None, metavar="KG",
                    help="the known mass (default: free within --mass-range)")
-    p.add_argument("--mass-range", type=_positive, nargs=2, default=d.mass_range,
+    p.add_argument("--mass-range", type=_POSITIVE, nargs=2, default=d.mass_range,
                    metavar=("LO", "HI"), help="mass bounds [kg] (default %(default)s)")
-    p.add_argument("--inertia-range", type=_positive, nargs=2, default=d.inertia_range,
+    p.add_argument("--inertia-range", type=_POSITIVE, nargs=2, default=d.inertia_range,
                    metavar=("LO", "HI"), help="Iz bounds [kg m^2] (default %(default)s)")
-    p.add_argument("--stiffness-range", type=_positive, nargs=2, default=d.stiffness_range,
+    p.add_argument("--stiffness-range", type=_POSITIVE, nargs=2, default=d.stiffness_range,
                    metavar=("LO", "HI"),
                    help="bounds of |kf|, |kr| [N/rad]; both are negative in the model "
                         "(default %(default)s)")

@@ -4,20 +4,12 @@ command that runs episodes."""
 from __future__ import annotations
 
 import argparse
-import math
 
-from udmc_sumo.cli.common import UsageError
+from udmc_sumo.cli.common import UsageError, number_arg
 from udmc_sumo.sim.plant import MAX_MODEL_ERROR, PlantConfig
 
+_FINITE = number_arg()
 
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
 
 
 def add_plant_options(parser: argparse.ArgumentParser) -> None:
@@ -25,22 +17,22 @@ def add_plant_options(parser: argparse.ArgumentParser) -> None:
         "simulated vehicle (plant) options",
         "the ego SUMO shows is moved by a plant that may differ from the controller's model "
         "(moved-mode drivers such as udmc)")
-    g.add_argument("--model-error", type=_finite, default=0.0, metavar="F",
+    g.add_argument("--model-error", type=_FINITE, default=0.0, metavar="F",
                    help=f"kf, kr, lf, m, Iz each off by a seeded factor in [1-F, 1+F], "
                         f"lr = wheelbase - lf (0 <= F <= {MAX_MODEL_ERROR}; default 0)")
-    g.add_argument("--actuator-lag", type=_finite, default=0.0, metavar="S",
+    g.add_argument("--actuator-lag", type=_FINITE, default=0.0, metavar="S",
                    help="first-order lag of acceleration and steering, time constant S "
                         "seconds (default 0)")
     g.add_argument("--plant-seed", type=int, default=None, metavar="N",
                    help="seed of the parameter draw (default: the episode's seed)")
-    g.add_argument("--accel-limits", type=_finite, nargs=2, default=None,
+    g.add_argument("--accel-limits", type=_FINITE, nargs=2, default=None,
                    metavar=("MIN", "MAX"),
                    help="applied acceleration limits [m/s^2], MIN < 0 < MAX (default: none)")
-    g.add_argument("--steer-limit", type=_finite, default=None, metavar="RAD",
+    g.add_argument("--steer-limit", type=_FINITE, default=None, metavar="RAD",
                    help="applied steering angle limit either side [rad] (default: none)")
-    g.add_argument("--accel-rate-limit", type=_finite, default=None, metavar="J",
+    g.add_argument("--accel-rate-limit", type=_FINITE, default=None, metavar="J",
                    help="fastest change of the applied acceleration [m/s^3] (default: none)")
-    g.add_argument("--steer-rate-limit", type=_finite, default=None, metavar="R",
+    g.add_argument("--steer-rate-limit", type=_FINITE, default=None, metavar="R",
                    help="fastest change of the applied steering [rad/s] (default: none)")
 
 

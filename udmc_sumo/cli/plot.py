@@ -7,27 +7,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-from udmc_sumo.cli.common import UsageError, add_verbose
+from udmc_sumo.cli.common import UsageError, add_verbose, integer_arg, number_arg
+
+_SECONDS = number_arg(low=0, what="a number of seconds")
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0 and finite, got {text!r}")
-    return value
-
-
-def _stride(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def add_parser(sub: Any) -> None:
@@ -41,12 +25,12 @@ def add_parser(sub: Any) -> None:
                           description="Render the run from above into RUN/replay.gif (and "
                                       "replay.mp4 when ffmpeg is installed).")
     anim.add_argument("run", type=Path, metavar="RUN", help="a run folder")
-    anim.add_argument("--from", dest="t_from", type=_seconds, default=0.0, metavar="S",
+    anim.add_argument("--from", dest="t_from", type=_SECONDS, default=0.0, metavar="S",
                       help="start at S seconds (default 0)")
-    anim.add_argument("--to", dest="t_to", type=_seconds, default=math.inf, metavar="S",
+    anim.add_argument("--to", dest="t_to", type=_SECONDS, default=math.inf, metavar="S",
                       help="end at S seconds (default: the end of the run)")
     anim.add_argument("--follow", action="store_true", help="keep the camera on the ego")
-    anim.add_argument("--stride", type=_stride, default=2, metavar="N",
+    anim.add_argument("--stride", type=integer_arg(1), default=2, metavar="N",
                       help="every N-th step is a frame, played in real time (default 2)")
     add_verbose(anim)
     anim.set_defaults(func=animate_command)
