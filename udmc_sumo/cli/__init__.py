@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from udmc_sumo import __version__
-from udmc_sumo.cli import compare, identify, listing, plot, run, sweep
+from udmc_sumo.cli import benchmark, compare, identify, listing, plot, run, sweep
 from udmc_sumo.cli.common import EXIT_BAD_INPUT, EXIT_RUN_FAILED, OneLineParser, UsageError
 from udmc_sumo.experiments.signals import Interrupted, catch_interrupts
 
@@ -25,7 +25,8 @@ log = logging.getLogger("udmc_sumo")
 
 COMMANDS: tuple[Callable[[Any], None], ...] = (listing.add_parser, run.add_parser,
                                                plot.add_parser, identify.add_parser,
-                                               sweep.add_parser, compare.add_parser)
+                                               sweep.add_parser, compare.add_parser,
+                                               benchmark.add_parser)
 """Each command module's ``add_parser``, in the order ``--help`` lists them."""
 
 

@@ -37,8 +37,9 @@ def list_arg(kind: type) -> Any:
     return parse
 
 
-def add_execution_options(p: argparse.ArgumentParser) -> None:
-    """Where and how trials run: shared by ``sweep`` and ``compare``."""
+def add_execution_options(p: argparse.ArgumentParser, max_time: bool = True) -> None:
+    """Where and how trials run: shared by ``sweep``, ``compare`` and ``benchmark`` (whose
+    routes have their own time limits: no ``--max-time``)."""
     p.add_argument("--out", type=out_dir_arg, required=True, metavar="DIR",
                    help="the sweep folder: trials/ (one record per trial), runs/, the report")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
@@ -47,8 +48,9 @@ def add_execution_options(p: argparse.ArgumentParser) -> None:
                    help="run the trials on this Dask distributed cluster instead")
     p.add_argument("--dask-local", type=int, default=None, metavar="N",
                    help="start a local Dask cluster of N workers (127.0.0.1) and use it")
-    p.add_argument("--max-time", type=positive_seconds, default=None, metavar="S",
-                   help="cut every episode after S simulated seconds")
+    if max_time:
+        p.add_argument("--max-time", type=positive_seconds, default=None, metavar="S",
+                       help="cut every episode after S simulated seconds")
     p.add_argument("--trial-time-limit", type=positive_seconds, default=None, metavar="S",
                    help="wall seconds one trial may take before it is killed and recorded as "
                         "a time-out (default: 1800)")

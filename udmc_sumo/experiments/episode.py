@@ -61,6 +61,10 @@ Progress = Callable[[float, float, float], None]
 ObservationFilter = Callable[[Observation], Observation]
 """What the Driver is given instead of the true Observation (``sim.perturb``)."""
 
+EndCheck = Callable[[Observation], str | None]
+"""Called with each step's true Observation before the Driver: an end reason (``"goal"``,
+``"blocked"`` ...) ends the episode there; None lets it go on (``experiments.route_monitor``)."""
+
 SNAP_WARNING_M = 2.0
 """[m] a start or goal point this far from the lane it is taken on is worth a warning"""
 
@@ -162,6 +166,8 @@ def run_episode(
     log_scene: bool = True,
     sumo_args: tuple[str, ...] = (),
     observation_filter: ObservationFilter | None = None,
+    route: Route | None = None,
+    end_check: EndCheck | None = None,
 ) -> EpisodeResult:
     """Run ``scenario`` with ``driver`` until the goal, a collision or the time limit.
 
@@ -173,7 +179,9 @@ def run_episode(
     ``log_scene`` keeps the whole scene for the run folder (no effect without ``out_dir``);
     ``sumo_args`` are further SUMO options (``SessionConfig.extra_args``).
     ``observation_filter`` changes what the Driver sees (V2X perturbations); the metrics and the
-    step log keep the true Observation.
+    step log keep the true Observation. ``route`` is the ego's route when it is not the one
+    from the scenario's start to its goal (a benchmark route through waypoints); ``end_check``
+    may end the episode with a reason of its own (the benchmark's end conditions).
     """
     _check_arguments(scenario, driver, seed, max_time)
     seed = scenario.seed if seed is None else seed
@@ -185,7 +193,7 @@ def run_episode(
         try:
             network = load_network(scenario)
             scenario = scenario.in_map_frame(network.net_offset)
-            route = plan_route(scenario, network)
+            route = plan_route(scenario, network) if route is None else route
             agents = plan_agents(scenario, network)
             if out_dir is not None:
                 prepare_run_folder(out_dir)
@@ -224,7 +232,8 @@ def run_episode(
                             network=network, route=route, dt=dt, vehicle=vehicle,
                             target_speed=scenario.target_speed, seed=seed))
                     _closed_loop(session, ego, observer, driver, scenario, loop, goal_xy, limit,
-                                 stop_on_collision, progress, guard, observation_filter)
+                                 stop_on_collision, progress, guard, observation_filter,
+                                 end_check)
             except Interrupted:  # raised in the driver's reset
                 loop.end_reason = "interrupted"
             except BaseException as exc:
@@ -243,7 +252,8 @@ def run_episode(
 def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Driver,
                  scenario: Scenario, loop: _Loop, goal_xy: np.ndarray, limit: float,
                  stop_on_collision: bool, progress: Progress | None,
-                 guard: InterruptGuard, observation_filter: ObservationFilter | None) -> None:
+                 guard: InterruptGuard, observation_filter: ObservationFilter | None,
+                 end_check: EndCheck | None) -> None:
     api = session.api
     report_every = max(1, round(0.5 / session.config.step_length))
     while True:
@@ -257,6 +267,9 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
             break
         if obs.time >= limit - 1e-9:
             loop.end_reason = "time_limit"
+            break
+        if end_check is not None and (reason := end_check(obs)) is not None:
+            loop.end_reason = reason
             break
         seen = obs if observation_filter is None else observation_filter(obs)
         t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from udmc_sumo.experiments.trial_store import TrialStore
 from udmc_sumo.experiments.trial_worker import execute_trial, stop_all_trials
-from udmc_sumo.experiments.trials import Trial
+from udmc_sumo.experiments.trials import TrialLike
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +30,7 @@ DEFAULT_TRIAL_TIME_LIMIT_S = 1800.0
 
 
 class Executor(Protocol):
-    def run(self, trials: list[Trial], runs_root: Path, time_limit_s: float | None
+    def run(self, trials: list[TrialLike], runs_root: Path, time_limit_s: float | None
             ) -> Iterator[dict[str, Any]]:
         """Each trial's record as it finishes, in any order."""
         ...
@@ -40,7 +40,7 @@ class Executor(Protocol):
 class LocalExecutor:
     workers: int = max(1, os.cpu_count() or 1)
 
-    def run(self, trials: list[Trial], runs_root: Path, time_limit_s: float | None
+    def run(self, trials: list[TrialLike], runs_root: Path, time_limit_s: float | None
             ) -> Iterator[dict[str, Any]]:
         pool = ThreadPoolExecutor(max_workers=max(1, self.workers))
         try:
@@ -74,7 +74,7 @@ class DaskExecutor:
     scheduler: str | None = None
     local_workers: int = 2
 
-    def run(self, trials: list[Trial], runs_root: Path, time_limit_s: float | None
+    def run(self, trials: list[TrialLike], runs_root: Path, time_limit_s: float | None
             ) -> Iterator[dict[str, Any]]:
         distributed = _distributed()
         cluster = None
@@ -108,7 +108,7 @@ class SweepOutcome:
 Progress = Callable[[dict[str, Any]], None]
 
 
-def run_sweep(trials: list[Trial], out: Path, executor: Executor, *,
+def run_sweep(trials: list[TrialLike], out: Path, executor: Executor, *,
               retry_failed: bool = False, time_limit_s: float | None = None,
               on_record: Progress | None = None) -> SweepOutcome:
     """Run the ``trials`` missing from the store in ``out`` (and with ``retry_failed`` the

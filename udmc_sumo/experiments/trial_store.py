@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from udmc_sumo.experiments.run_folder import write_text_atomic
-from udmc_sumo.experiments.trials import Trial
+from udmc_sumo.experiments.trials import TrialLike
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +50,7 @@ class TrialStore:
                 log.warning("%s: unreadable trial record, it will run again (%s)", path, exc)
         return out
 
-    def pending(self, trials: Iterable[Trial], retry_failed: bool = False) -> list[Trial]:
+    def pending(self, trials: Iterable[TrialLike], retry_failed: bool = False) -> list[TrialLike]:
         """The trials with no record, and with ``retry_failed`` those whose record failed."""
         done = self.records()
         out, seen = [], set()

@@ -9,7 +9,8 @@ the wall-time limit (it is killed) and ``worker died`` when it ends without a re
 not have ``multiprocessing`` children, and the same function serves both executors.
 
 ``UDMC_SUMO_TRIAL_FAULT=KIND[:SEED]`` (tests only) makes the child of every trial, or of the
-trials with that seed, fail on purpose: ``exit`` (``os._exit``, a dying worker), ``hang``.
+trials with that seed, fail on purpose: ``exit`` (``os._exit``, a dying worker), ``hang``,
+``raise`` (an exception in the run: a trial that errors).
 A child whose parent is gone ends itself (nobody would record its result).
 """
 
@@ -26,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from udmc_sumo.experiments.trials import Trial, failure_record
+from udmc_sumo.experiments.trials import TrialLike, failure_record, trial_from_dict
 
 FAULT_ENV = "UDMC_SUMO_TRIAL_FAULT"
 WORKER_LOG = "worker.log"
@@ -37,7 +38,7 @@ _live: set[subprocess.Popen[bytes]] = set()
 _live_lock = threading.Lock()
 
 
-def execute_trial(trial: Trial, runs_root: Path, time_limit_s: float | None) -> dict[str, Any]:
+def execute_trial(trial: TrialLike, runs_root: Path, time_limit_s: float | None) -> dict[str, Any]:
     """Run ``trial`` in a child process; its record, also when the child fails."""
     run_dir = Path(runs_root) / trial.run_name
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -107,7 +108,7 @@ def _last_line(path: Path) -> str:
     return lines[-1][:300] if lines else ""
 
 
-def _inject_fault(trial: Trial) -> None:
+def _inject_fault(trial: TrialLike) -> None:
     spec = os.environ.get(FAULT_ENV, "")
     if not spec:
         return
@@ -118,6 +119,8 @@ def _inject_fault(trial: Trial) -> None:
         os._exit(EXIT_WORKER_FAULT)
     if kind == "hang":
         time.sleep(1e6)
+    if kind == "raise":
+        raise RuntimeError(f"{FAULT_ENV}={spec}: failing on purpose")
 
 
 def _exit_with_parent(parent: int, poll_s: float = 1.0) -> None:
@@ -137,16 +140,15 @@ def _main(argv: list[str]) -> int:
 
     from udmc_sumo.experiments.run_folder import write_text_atomic
     from udmc_sumo.experiments.signals import Interrupted
-    from udmc_sumo.experiments.trials import run_trial
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    trial = Trial.from_dict(json.loads(argv[0]))
+    trial = trial_from_dict(json.loads(argv[0]))
     run_dir, result_file = Path(argv[1]), Path(argv[2])
     _exit_with_parent(int(argv[3]))
-    _inject_fault(trial)
     t0 = time.perf_counter()
     try:
-        record = run_trial(trial, run_dir)
+        _inject_fault(trial)
+        record = trial.run(run_dir)
     except Interrupted as exc:
         return exc.exit_code  # stopped with the sweep: not a result, run again next time
     except Exception as exc:

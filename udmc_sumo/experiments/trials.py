@@ -14,7 +14,7 @@ import logging
 import re
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from udmc_sumo.checks import check_positive
 from udmc_sumo.sim.perturb import Perturbation
@@ -82,6 +82,9 @@ class Trial:
         canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
+    def run(self, run_dir: Path) -> dict[str, Any]:
+        return run_trial(self, run_dir)
+
     @property
     def run_name(self) -> str:
         """Folder name of its run: readable, and unique through the key."""
@@ -90,7 +93,33 @@ class Trial:
         return f"{stem}-{slug}-s{self.seed}-{self.key[:8]}"
 
 
-def failure_record(trial: Trial, failure: str, error: str, wall_s: float) -> dict[str, Any]:
+class TrialLike(Protocol):
+    """What the store and the executors need of a trial: a sweep's ``Trial`` or a benchmark's
+    ``route_trials.RouteTrial``."""
+
+    seed: int
+
+    @property
+    def key(self) -> str: ...
+
+    @property
+    def run_name(self) -> str: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+    def run(self, run_dir: Path) -> dict[str, Any]: ...
+
+
+def trial_from_dict(data: dict[str, Any]) -> TrialLike:
+    """The trial ``to_dict`` gave: a ``RouteTrial`` when its ``kind`` is ``route``."""
+    if data.get("kind") == "route":
+        from udmc_sumo.experiments.route_trials import RouteTrial
+
+        return RouteTrial.from_dict(data)
+    return Trial.from_dict(data)
+
+
+def failure_record(trial: TrialLike, failure: str, error: str, wall_s: float) -> dict[str, Any]:
     """The record of a trial that produced no episode result (or a broken one)."""
     return {"key": trial.key, "trial": trial.to_dict(), "status": "failed", "failure": failure,
             "error": error, "wall_s": round(wall_s, 3), "run_dir": trial.run_name}

@@ -1,0 +1,150 @@
+"""Watch a benchmark route run step by step: its end conditions and where the ego drove.
+
+``RouteMonitor`` is the episode's ``end_check``: fed each step's true Observation, it measures
+the ego's progress along the route (the route's length less SUMO's driving distance to the
+goal), its deviation from the route (distance from the route's centreline) and whether it is on
+the route's lanes, and asks ``metrics.leaderboard.RouteEndChecker`` whether the run ends
+(goal, blocked, route deviation, time limit). After the run, ``route_infractions`` turns its
+record and the episode's metric events into the leaderboard's infractions.
+
+On the route's lanes means, as leaderboard 1.0's ``OutsideRouteLanesTest`` has it, on a lane
+of one of the route's roads (any lane of a route edge: a lane change is not off the route), or
+inside a junction on a lane of a connection between two consecutive route edges. Off every lane
+(the centre on no lane SUMO knows) is off the route too.
+"""
+
+from __future__ import annotations
+
+import bisect
+import itertools
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.maps.routing import Route
+from udmc_sumo.metrics.leaderboard import (
+    EndConditions,
+    EndReason,
+    Infraction,
+    InfractionKind,
+    RouteEndChecker,
+    merge_repeated_collisions,
+    off_route_stretches,
+)
+from udmc_sumo.observation import Observation
+
+END_REASONS = {"goal": EndReason.GOAL, "blocked": EndReason.BLOCKED,
+               "route_deviation": EndReason.ROUTE_DEVIATION, "timeout": EndReason.TIMEOUT,
+               "time_limit": EndReason.TIMEOUT, "error": EndReason.ERROR}
+"""Episode end reasons -> the leaderboard's. Others (``collision``, ``ego_removed``,
+``interrupted``) end a route like a time-out: the run stopped short of the goal."""
+
+COLLISION_KIND = {"vehicle": InfractionKind.COLLISION_VEHICLE,
+                  "person": InfractionKind.COLLISION_PEDESTRIAN}
+"""A metrics collision event's ``other_kind`` -> its infraction (others: a vehicle)."""
+
+
+def route_edges(network: RoadNetwork, route: Route) -> frozenset[str]:
+    """The route's edges and the junction edges of the connections between consecutive ones
+    (a connection's junction lane may be split in several: all of them)."""
+    out = set(route.edges)
+    for a, b in itertools.pairwise(route.edges):
+        for lane in network.edge_lanes(a):
+            for conn in network.connections_from(lane.id):
+                if conn.to_edge != b or not conn.via_lane:
+                    continue
+                via = conn.via_lane
+                while via in network.lanes and network.lanes[via].is_internal:
+                    out.add(network.lanes[via].edge_id)
+                    nxt = [c.via_lane or c.to_lane for c in network.connections_from(via)]
+                    via = nxt[0] if nxt else ""
+    return frozenset(out)
+
+
+@dataclass
+class RouteMonitor:
+    """The benchmark's ``end_check`` for one route (see the module docstring)."""
+
+    network: RoadNetwork
+    route: Route
+    conditions: EndConditions = field(default_factory=EndConditions)
+    t: list[float] = field(default_factory=list, init=False)
+    xy: list[tuple[float, float]] = field(default_factory=list, init=False)
+    on_route: list[bool] = field(default_factory=list, init=False)
+    deviation_m: list[float] = field(default_factory=list, init=False)
+    end_reason: EndReason | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        self.checker = RouteEndChecker(self.route.length_m, self.conditions)
+        self.path = ReferencePath.from_route(self.network, self.route)
+        self.edges = route_edges(self.network, self.route)
+        self._s: float | None = None
+
+    @property
+    def progress_m(self) -> float:
+        """Farthest route position reached [m] (0 before the first step)."""
+        return max(self.checker.best_progress_m, 0.0)
+
+    @property
+    def time_limit_s(self) -> float:
+        return self.checker.time_limit_s
+
+    def __call__(self, obs: Observation) -> str | None:
+        x, y = float(obs.ego[0]), float(obs.ego[1])
+        s, r = self.path.local_coordinates((x, y), s_hint=self._s)
+        if abs(r) > self.conditions.max_deviation_m:  # the hint may have lost it: look anew
+            s, r = self.path.local_coordinates((x, y))
+        self._s = s
+        progress = self.route.length_m - obs.distance_to_goal \
+            if math.isfinite(obs.distance_to_goal) else 0.0
+        self.t.append(float(obs.time))
+        self.xy.append((x, y))
+        self.on_route.append(obs.lane is not None and obs.lane.edge_id in self.edges)
+        self.deviation_m.append(abs(r))
+        reason = self.checker.check(obs.time, progress, abs(r))
+        if reason is None:
+            return None
+        self.end_reason = reason
+        return reason.value
+
+
+def route_infractions(monitor: RouteMonitor, events: Iterable[Mapping[str, Any]]
+                      ) -> list[Infraction]:
+    """The leaderboard's infractions of a run: collisions (repeated contact with one actor
+    within 5 s merged), red lights run, layout contact and off-route stretches.
+
+    SUMO has no static layout (walls, poles, kerbs); the ego's centre off every lane and
+    junction (the metrics' ``off_road`` event) is where a car in a town would hit it, so each
+    such event counts as a collision with the layout. Stop signs are not judged: netconvert
+    gives CARLA's towns no stop-controlled links.
+    """
+    out: list[Infraction] = []
+    for e in events:
+        kind, t = e.get("kind"), float(e.get("t", 0.0))
+        x, y = _where(monitor, t)
+        if kind == "collision":
+            other_kind = str(e.get("other_kind", "")) or "vehicle"
+            out.append(Infraction(COLLISION_KIND.get(other_kind,
+                                                     InfractionKind.COLLISION_VEHICLE),
+                                  t, x, y, other=str(e.get("other", "")),
+                                  detail=f"with {other_kind} {e.get('other', '')}"))
+        elif kind == "red_light":
+            out.append(Infraction(InfractionKind.RED_LIGHT, t, x, y,
+                                  other=str(e.get("other", "")), detail="red light run"))
+        elif kind == "off_road":
+            out.append(Infraction(InfractionKind.COLLISION_LAYOUT, t, x, y,
+                                  detail="centre off the road"))
+    out = merge_repeated_collisions(out)
+    out += off_route_stretches(monitor.t, monitor.xy, monitor.on_route)
+    return sorted(out, key=lambda i: i.t)
+
+
+def _where(monitor: RouteMonitor, t: float) -> tuple[float, float]:
+    """The ego's position at time ``t`` [s] of the run (the nearest recorded step)."""
+    if not monitor.t:
+        return (math.nan, math.nan)
+    k = min(bisect.bisect_left(monitor.t, t), len(monitor.t) - 1)
+    return monitor.xy[k]
