@@ -8,6 +8,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from udmc_testing import NETWORKS
 
 from udmc_sumo.maps.opendrive import convert as convert_module
 from udmc_sumo.maps.opendrive.convert import NetconvertError, convert, default_cache_dir
@@ -288,3 +289,15 @@ def test_sumo_traffic_keeps_to_solid_lines(marks_net: Path, tmp_path: Path) -> N
     assert ("-10_2", "-10_3") in changes
     # ...but on lane -3 (index 1) the only way out is the solid line: it stays behind.
     assert _lane_changes(marks_net, tmp_path, 1) == []
+
+
+def test_a_network_whose_opendrive_has_no_signals_gets_guessed_lights(nets) -> None:
+    """sig_inter.xodr has no <signal>: its crossing's light is netconvert's guess
+    (``--tls.guess``), as a town without signals in its OpenDRIVE gets them (issue 11)."""
+    xodr = (NETWORKS / "sig_inter.xodr").read_text(encoding="utf-8")
+    assert "<signal " not in xodr
+    signalled = {c.tls_id for ln in nets["sig_inter"].lanes.values()
+                 for c in nets["sig_inter"].connections_from(ln.id) if c.tls_id}
+    assert len(signalled) == 1
+    assert not any(c.tls_id for ln in nets["ml_acc"].lanes.values()
+                   for c in nets["ml_acc"].connections_from(ln.id))  # no crossing, no light
