@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from udmc_testing import EGO
 
-from udmc_sumo.experiments.route_monitor import RouteMonitor, route_edges, route_infractions
+from udmc_sumo.experiments.route_monitor import RouteMonitor, route_infractions
 from udmc_sumo.metrics.leaderboard import EndConditions, EndReason, InfractionKind
 from udmc_sumo.observation import LaneContext, Observation
 
@@ -29,15 +29,15 @@ def sig_route(nets):
     return net, net.route(start, goal, start_heading=heading)
 
 
-def test_route_edges_hold_the_junction_lanes_between_consecutive_edges(sig_route) -> None:
+def test_junction_lanes_are_on_the_route_and_other_roads_are_not(sig_route) -> None:
     net, route = sig_route
-    edges = route_edges(net, route)
-    assert set(route.edges) <= edges
-    internal = edges - set(route.edges)
-    assert internal and all(e.startswith(":") for e in internal)
-    # Junction edges of other turns at the same crossing are not on the route.
-    others = {ln.edge_id for ln in net.lanes.values() if ln.is_internal} - internal
-    assert others
+    mon = RouteMonitor(net, route)
+    start = route.start_lane.position(route.start_s)
+    other = next(ln.edge_id for ln in net.lanes.values()
+                 if not ln.is_internal and ln.edge_id not in route.edges)
+    for k, edge in enumerate((route.edges[0], ":any_junction_lane", other, None)):
+        mon(_obs(0.05 * k, start, route.length_m, edge))
+    assert mon.on_route == [True, True, False, False]
 
 
 def test_monitor_ends_on_deviation_and_records_where_the_ego_drove(sig_route) -> None:

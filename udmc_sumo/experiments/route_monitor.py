@@ -9,14 +9,15 @@ record and the episode's metric events into the leaderboard's infractions.
 
 On the route's lanes means, as leaderboard 1.0's ``OutsideRouteLanesTest`` has it, on a lane
 of one of the route's roads (any lane of a route edge: a lane change is not off the route), or
-inside a junction on a lane of a connection between two consecutive route edges. Off every lane
-(the centre on no lane SUMO knows) is off the route too.
+inside a junction, where that test does not judge lanes (SUMO's junction lanes overlap, and the
+lane it names for a car moved by position is often another turn's). Off every lane (the centre
+on no lane SUMO knows) is off the route too. A wrong turn is judged where it leads: on a road
+of no route edge, or 30 m from the route (``RouteEndChecker``'s deviation).
 """
 
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -47,23 +48,6 @@ COLLISION_KIND = {"vehicle": InfractionKind.COLLISION_VEHICLE,
 """A metrics collision event's ``other_kind`` -> its infraction (others: a vehicle)."""
 
 
-def route_edges(network: RoadNetwork, route: Route) -> frozenset[str]:
-    """The route's edges and the junction edges of the connections between consecutive ones
-    (a connection's junction lane may be split in several: all of them)."""
-    out = set(route.edges)
-    for a, b in itertools.pairwise(route.edges):
-        for lane in network.edge_lanes(a):
-            for conn in network.connections_from(lane.id):
-                if conn.to_edge != b or not conn.via_lane:
-                    continue
-                via = conn.via_lane
-                while via in network.lanes and network.lanes[via].is_internal:
-                    out.add(network.lanes[via].edge_id)
-                    nxt = [c.via_lane or c.to_lane for c in network.connections_from(via)]
-                    via = nxt[0] if nxt else ""
-    return frozenset(out)
-
-
 @dataclass
 class RouteMonitor:
     """The benchmark's ``end_check`` for one route (see the module docstring)."""
@@ -80,7 +64,7 @@ class RouteMonitor:
     def __post_init__(self) -> None:
         self.checker = RouteEndChecker(self.route.length_m, self.conditions)
         self.path = ReferencePath.from_route(self.network, self.route)
-        self.edges = route_edges(self.network, self.route)
+        self.edges = frozenset(self.route.edges)
         self._s: float | None = None
 
     @property
@@ -102,7 +86,8 @@ class RouteMonitor:
             if math.isfinite(obs.distance_to_goal) else 0.0
         self.t.append(float(obs.time))
         self.xy.append((x, y))
-        self.on_route.append(obs.lane is not None and obs.lane.edge_id in self.edges)
+        self.on_route.append(obs.lane is not None and (obs.lane.in_junction
+                                                       or obs.lane.edge_id in self.edges))
         self.deviation_m.append(abs(r))
         reason = self.checker.check(obs.time, progress, abs(r))
         if reason is None:
