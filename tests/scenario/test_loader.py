@@ -35,6 +35,12 @@ def test_good_file_loads_with_units_converted(tmp_path: Path) -> None:
     assert s.ego.start.x == 10.0 and s.ego.start_heading is None
 
 
+def test_traffic_pedestrians_are_read_and_default_to_none(tmp_path: Path) -> None:
+    assert load_scenario(write(tmp_path, GOOD)).traffic.pedestrians == 0
+    s = load_scenario(write(tmp_path, GOOD + "\n[traffic]\ncount = 3\npedestrians = 5\n"))
+    assert (s.traffic.count, s.traffic.pedestrians) == (3, 5)
+
+
 def test_carla_frame_flips_y_and_heading(tmp_path: Path) -> None:
     text = (GOOD.replace("duration_s = 20", 'duration_s = 20\nframe = "carla"')
             .replace("start = [10.0, -1.75]", "start = [10.0, -1.75]\nstart_heading_deg = 30"))

@@ -14,8 +14,9 @@ from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import Point, ScenarioError, load_scenario
 from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
 from udmc_sumo.sim.ego import Ego
+from udmc_sumo.sim.footprint import Footprint
 from udmc_sumo.sim.session import SessionConfig, SumoSession
-from udmc_sumo.sim.traffic import Footprint, Traffic
+from udmc_sumo.sim.traffic import Traffic
 from udmc_sumo.vehicle import VehicleParams
 
 OVERPASS = Path(__file__).resolve().parents[1] / "data" / "town04_overpass.toml"

@@ -10,6 +10,7 @@ from udmc_sumo.scenario.model import (
     LIGHT_STATES,
     MAX_GOAL_TOLERANCE,
     MAX_PEDESTRIAN_SPEED,
+    MAX_RANDOM_PEDESTRIANS,
     MAX_RANDOM_VEHICLES,
     MAX_SPAWN_DISTANCE,
     MAX_SPEED_KMH,
@@ -129,7 +130,9 @@ def load_scenario(name_or_path: str | Path, network_override: Path | None = None
             lo, hi = float(dist[0]), float(dist[1])
         seed = tr.integer("seed", 0) if "seed" in tr.table else None
         traffic = TrafficSpec(count=tr.integer("count", 0, high=MAX_RANDOM_VEHICLES),
-                              spawn_min=lo, spawn_max=hi, seed=seed)
+                              spawn_min=lo, spawn_max=hi, seed=seed,
+                              pedestrians=tr.integer("pedestrians", 0,
+                                                     high=MAX_RANDOM_PEDESTRIANS))
         tr.done()
 
     pedestrians = []

@@ -25,6 +25,7 @@ MAX_PEDESTRIAN_SPEED = 10.0
 MAX_GOAL_TOLERANCE = 50.0
 """[m]"""
 MAX_RANDOM_VEHICLES = 1000
+MAX_RANDOM_PEDESTRIANS = 1000
 MAX_SPAWN_DISTANCE = 1e4
 """[m]"""
 MAX_FILE_BYTES = 1_000_000
@@ -80,6 +81,8 @@ class TrafficSpec:
     spawn_max: float = 150.0
     seed: int | None = None
     """Overrides the scenario seed for traffic only."""
+    pedestrians: int = 0
+    """Random pedestrians on the sidewalks in the same spawn range (``sim.pedestrians``)."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Everything that is not the ego: scripted and random vehicles, pedestrians, light programs.
+"""Everything that is not the ego: scripted and random vehicles, pedestrians (the random ones
+in ``sim.pedestrians``), light programs.
 
 All randomness comes from one ``numpy.random.Generator`` seeded by the episode, and SUMO itself is
 seeded with the same number, so a scenario plus a seed fully determines an episode. Where the
@@ -18,6 +19,8 @@ import numpy as np
 
 from udmc_sumo.scenario import LightProgram, Scenario
 from udmc_sumo.sim.ego import EGO_ID, EGO_TYPE
+from udmc_sumo.sim.footprint import SPAWN_GAP, Footprint
+from udmc_sumo.sim.pedestrians import PlacedPedestrian, spawn_pedestrians
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.lane import Lane
@@ -29,8 +32,6 @@ log = logging.getLogger(__name__)
 
 _SPAWN_SPACING = 12.0  # [m] between random vehicles on one lane, so insertion is never blocked
 _MIN_TRIP = 60.0  # [m] random vehicles drive at least this far
-_SPAWN_GAP = 2.0  # [m] kept free ahead of and behind every vehicle when traffic is spawned
-_SPAWN_SIDE_MARGIN = 0.2  # [m] added to widths: side by side on adjacent lanes stays allowed
 _TYPE = "DEFAULT_VEHTYPE"  # random vehicles; scripted ones copy it
 
 
@@ -42,41 +43,6 @@ class LightPlan:
     ego_links: tuple[int, ...]
     phases: tuple[tuple[str, float], ...]
     """(SUMO state string, duration [s])"""
-
-
-@dataclass(frozen=True)
-class Footprint:
-    """A vehicle's rectangle where it is spawned: centre [m], heading [rad], size [m]."""
-
-    x: float
-    y: float
-    yaw: float
-    length: float
-    width: float
-
-    @classmethod
-    def behind_front(cls, lane: Lane, front_s: float, length: float, width: float) -> Footprint:
-        """The footprint of a vehicle whose front bumper is at ``front_s`` on ``lane`` (SUMO's
-        departPos)."""
-        s = min(max(front_s - 0.5 * length, 0.0), lane.length)
-        x, y = lane.position(s, 0.0)
-        return cls(float(x), float(y), float(lane.heading_at(s)), length, width)
-
-    def overlaps(self, other: Footprint, gap: float = _SPAWN_GAP) -> bool:
-        """Whether the two rectangles, each ``gap`` longer at both ends and a small margin
-        wider, intersect (separating axis test: disjoint iff some edge normal separates)."""
-        boxes = [(f, 0.5 * f.length + gap, 0.5 * (f.width + _SPAWN_SIDE_MARGIN))
-                 for f in (self, other)]
-        centre = np.array([other.x - self.x, other.y - self.y])
-        for f, _, _ in boxes:
-            for axis in (np.array([math.cos(f.yaw), math.sin(f.yaw)]),
-                         np.array([-math.sin(f.yaw), math.cos(f.yaw)])):
-                reach = sum(half_l * abs(math.cos(g.yaw) * axis[0] + math.sin(g.yaw) * axis[1])
-                            + half_w * abs(-math.sin(g.yaw) * axis[0] + math.cos(g.yaw) * axis[1])
-                            for g, half_l, half_w in boxes)
-                if abs(float(centre @ axis)) > reach:
-                    return False
-        return True
 
 
 @dataclass(frozen=True)
@@ -131,12 +97,13 @@ class Traffic:
         self.session, self.network, self.scenario = session, network, scenario
         self.ego_route = ego_route
         self.agents = plan_agents(scenario, network) if agents is None else agents
-        traffic_seed = scenario.traffic.seed if scenario.traffic.seed is not None else seed
-        self.rng = np.random.default_rng(traffic_seed)
+        self.seed = scenario.traffic.seed if scenario.traffic.seed is not None else seed
+        self.rng = np.random.default_rng(self.seed)
         self.light_plans: list[LightPlan] = []
         self.placed: list[tuple[str, str, Footprint]] = []
         """(vehicle id, lane id, footprint) of every vehicle present at the start: no vehicle
         is spawned overlapping one of them."""
+        self.random_pedestrians: list[PlacedPedestrian] = []
 
     def _overlapping(self, lane_id: str, footprint: Footprint) -> str | None:
         """The vehicle that ``footprint`` would overlap. On one lane SUMO's own insertion check
@@ -152,6 +119,10 @@ class Traffic:
         self._scripted_vehicles()
         self._random_vehicles()
         self._pedestrians()
+        start = self.scenario.ego.start
+        self.random_pedestrians = spawn_pedestrians(
+            self.session, self.network, self.scenario.traffic, (start.x, start.y), self.seed,
+            [f for _, _, f in self.placed])
 
     def start_lights(self) -> None:
         """Switch to the scenario's light programs; call at episode time 0."""
@@ -191,7 +162,7 @@ class Traffic:
                 if other is not None:
                     raise self.scenario.error(
                         f"vehicles[{i}]", f"starts overlapping vehicle '{other}' "
-                                          f"(keep {_SPAWN_GAP:g} m between them)")
+                                          f"(keep {SPAWN_GAP:g} m between them)")
                 self.placed.append((spec.id, route.start_lane.id, footprint))
             api.vehicletype.setSpeedFactor(type_id, 1.0)
             api.vehicletype.setSpeedDeviation(type_id, 0.0)
