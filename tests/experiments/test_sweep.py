@@ -61,11 +61,40 @@ def test_sweep_file_is_read_and_swept(tmp_path: Path) -> None:
     assert {t.perturbation.latency_steps for t in trials} == {0, 2}
 
 
+def test_sweep_file_sweeps_pedestrians(tmp_path: Path) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text('scenarios = ["mix_t_u"]\nseeds = [0]\n[traffic]\npedestrians = [0, 20]\n')
+    trials = read_sweep_file(f, no_variant).trials()
+    assert sorted(t.traffic.pedestrians for t in trials) == [0, 20]
+    assert {t.traffic.pedestrians for t in SweepSpec().trials()} == {None}  # the scenario's own
+
+
+@pytest.mark.slow  # two short closed-loop runs
+def test_pedestrians_option_reaches_the_trials_and_the_report(tmp_path: Path) -> None:
+    import pandas as pd
+
+    out = tmp_path / "sw"
+    res = cli("sweep", "--out", str(out), "--scenarios", "mix_t_u", "--driver", "sumo",
+              "--seeds", "0", "--vehicles", "0", "--pedestrians", "0,6", "--spawn-range", "5,40",
+              "--max-time", "1", "--workers", "1", "-q")
+    assert res.returncode == 0, res.stderr
+    seen = {}
+    for rec in records(out).values():
+        steps = pd.read_parquet(out / "runs" / rec["run_dir"] / "steps.parquet")
+        seen[rec["trial"]["traffic"]["pedestrians"]] = int(steps["n_persons"].max())
+    # mix_t_u's two scripted pedestrians set off after 3 s: the persons seen are random ones.
+    assert seen[0] == 0 and seen[6] >= 1, seen
+    report = cli("sweep-report", str(out), "--no-figures")
+    assert report.returncode == 0 and "pedestrians" in report.stdout, report.stdout
+
+
 @pytest.mark.parametrize("text, where", [
     ("seeds = [0, 1", "not valid TOML"),
     ("sedes = [0]", "sedes: unknown key"),
     ("seeds = [0, -1]", "seeds"),
     ("[traffic]\nvehicles = [1.5]", "traffic.vehicles"),
+    ("[traffic]\npedestrians = [2.5]", "traffic.pedestrians"),
+    ("[traffic]\npedestrians = [-1]", "pedestrians must be an integer in"),
     ("[perturbation]\ndrop_probability = [2.0]", "drop_probability"),
     ("scenarios = []", "scenarios"),
 ])

@@ -73,8 +73,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--seeds", type=seeds_arg, default=None, help="N, A-B or A,B,C")
     p.add_argument("--vehicles", type=list_arg(int), default=None, metavar="N[,M]",
                    help="random vehicles (each value is swept)")
+    p.add_argument("--pedestrians", type=list_arg(int), default=None, metavar="N[,M]",
+                   help="random pedestrians on the sidewalks (each value is swept; default: "
+                        "the scenario's own)")
     p.add_argument("--spawn-range", type=list_arg(float), default=None, metavar="MIN,MAX",
-                   help="[m] distance from the ego where random vehicles are spawned")
+                   help="[m] distance from the ego where random vehicles and pedestrians "
+                        "are spawned")
     p.add_argument("--position-noise", type=list_arg(float), default=None, metavar="SD[,SD]",
                    help="[m] Gaussian noise on agents' observed positions")
     p.add_argument("--speed-noise", type=list_arg(float), default=None, metavar="SD[,SD]",
@@ -106,7 +110,8 @@ def build_spec(args: argparse.Namespace) -> Any:
         if args.driver is not None:
             given["variants"] = tuple(parse_variant(v) for v in args.driver)
         for name, field in (("scenarios", "scenarios"), ("seeds", "seeds"),
-                            ("vehicles", "vehicles"), ("position_noise", "position_sd_m"),
+                            ("vehicles", "vehicles"), ("pedestrians", "pedestrians"),
+                            ("position_noise", "position_sd_m"),
                             ("speed_noise", "speed_sd_mps"), ("latency_steps", "latency_steps"),
                             ("drop_probability", "drop_probability"), ("max_time", "max_time")):
             if getattr(args, name) is not None:

@@ -50,7 +50,8 @@ def _flat(record: dict[str, Any]) -> dict[str, Any]:
     return {
         "key": record["key"], "scenario": trial["scenario"],
         "variant": trial.get("variant") or trial["driver"], "seed": trial["seed"],
-        "vehicles": trial["traffic"]["vehicles"], **trial["perturbation"],
+        "vehicles": trial["traffic"]["vehicles"],
+        "pedestrians": trial["traffic"].get("pedestrians"), **trial["perturbation"],
         "status": record.get("status"), "failure": record.get("failure", ""),
         "end_reason": record.get("end_reason"), "reached_goal": bool(record.get("reached_goal")),
         "collided": ok and bool(collisions), "violated": ok and bool(violations),

@@ -8,6 +8,7 @@ A ``SweepSpec`` comes from the command line or a TOML sweep file (``read_sweep_f
     max_time_s = 60                            # optional: cut each episode short
     [traffic]
     vehicles = [50, 100]                       # every list is swept
+    pedestrians = [0, 20]                      # random pedestrians on the sidewalks
     spawn_min_m = 5
     spawn_max_m = 300
     [perturbation]
@@ -39,7 +40,8 @@ TABLE_V_SEEDS = tuple(range(40))
 TABLE_V_VEHICLES = 100
 TABLE_V_SPAWN_M = (5.0, 300.0)
 
-SWEPT = ("vehicles", "position_sd_m", "speed_sd_mps", "latency_steps", "drop_probability")
+SWEPT = ("vehicles", "pedestrians", "position_sd_m", "speed_sd_mps", "latency_steps",
+         "drop_probability")
 """Parameters a sweep may give several values of (the report plots success against each)."""
 
 
@@ -64,6 +66,8 @@ class SweepSpec:
     variants: tuple[Variant, ...] = (Variant("udmc", {}, "udmc"),)
     seeds: tuple[int, ...] = TABLE_V_SEEDS
     vehicles: tuple[int | None, ...] = (TABLE_V_VEHICLES,)
+    pedestrians: tuple[int | None, ...] = (None,)
+    """``None``: the scenario's own count (0 in the built-in ones)."""
     spawn_m: tuple[float | None, float | None] = TABLE_V_SPAWN_M
     position_sd_m: tuple[float, ...] = (0.0,)
     speed_sd_mps: tuple[float, ...] = (0.0,)
@@ -75,12 +79,13 @@ class SweepSpec:
         """Every trial, in a stable order: seed first, so that a sweep stopped part-way has
         covered every scenario, variant and parameter value about equally."""
         out = []
-        for seed, scenario, variant, vehicles, pos, spd, lat, drop in itertools.product(
-                self.seeds, self.scenarios, self.variants, self.vehicles, self.position_sd_m,
-                self.speed_sd_mps, self.latency_steps, self.drop_probability):
+        for seed, scenario, variant, vehicles, peds, pos, spd, lat, drop in itertools.product(
+                self.seeds, self.scenarios, self.variants, self.vehicles, self.pedestrians,
+                self.position_sd_m, self.speed_sd_mps, self.latency_steps,
+                self.drop_probability):
             out.append(Trial(scenario=scenario, driver=variant.driver, options=variant.options,
                              variant=variant.label, seed=seed,
-                             traffic=TrafficOverride(vehicles, *self.spawn_m),
+                             traffic=TrafficOverride(vehicles, *self.spawn_m, pedestrians=peds),
                              perturbation=Perturbation(pos, spd, lat, drop),
                              max_time=self.max_time))
         return out
@@ -102,7 +107,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 _TOP = {"scenarios", "drivers", "seeds", "max_time_s", "traffic", "perturbation"}
-_TRAFFIC = {"vehicles", "spawn_min_m", "spawn_max_m"}
+_TRAFFIC = {"vehicles", "pedestrians", "spawn_min_m", "spawn_max_m"}
 _PERTURBATION = {"position_sd_m", "speed_sd_mps", "latency_steps", "drop_probability"}
 
 
@@ -145,7 +150,7 @@ def read_sweep_file(path: Path, parse_variant: VariantParser,
         key = _culprit(data, spec)
         raise fail(key, str(exc)) from None
     traffic, pert = data.get("traffic", {}), data.get("perturbation", {})
-    for key, kind in (("vehicles", int),):
+    for key, kind in (("vehicles", int), ("pedestrians", int)):
         if key in traffic:
             spec[key] = tuple(_wrapped(traffic[key], kind, fail, f"traffic.{key}"))
     lo, hi = base.spawn_m

@@ -36,15 +36,18 @@ class TrafficOverride:
     vehicles: int | None = None
     spawn_min_m: float | None = None
     spawn_max_m: float | None = None
+    pedestrians: int | None = None
+    """Random pedestrians on the sidewalks (``[traffic] pedestrians``)."""
 
     def __post_init__(self) -> None:
         given = [n for n in ("spawn_min_m", "spawn_max_m") if getattr(self, n) is not None]
         check_positive(self, (), allow_zero=given)
-        if self.vehicles is not None and (isinstance(self.vehicles, bool)
-                                          or not isinstance(self.vehicles, int)
-                                          or not 0 <= self.vehicles <= 1000):
-            raise ValueError(f"TrafficOverride.vehicles must be an integer in [0, 1000], got "
-                             f"{self.vehicles!r}")
+        for name in ("vehicles", "pedestrians"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or not 0 <= value <= 1000):
+                raise ValueError(f"TrafficOverride.{name} must be an integer in [0, 1000], "
+                                 f"got {value!r}")
         if None not in (self.spawn_min_m, self.spawn_max_m) and \
                 self.spawn_min_m >= self.spawn_max_m:  # type: ignore[operator]
             raise ValueError(f"TrafficOverride: spawn_min_m {self.spawn_min_m} must be below "
@@ -79,7 +82,11 @@ class Trial:
 
     @property
     def key(self) -> str:
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        data = self.to_dict()
+        if data["traffic"]["pedestrians"] is None:
+            # Trials stored before the field existed keep their keys, so a sweep resumes.
+            del data["traffic"]["pedestrians"]
+        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
     @property
@@ -113,7 +120,8 @@ def run_trial(trial: Trial, run_dir: Path) -> dict[str, Any]:
     scenario = load_scenario(trial.scenario)
     t = trial.traffic
     traffic = replace(scenario.traffic, **{name: value for name, value in (
-        ("count", t.vehicles), ("spawn_min", t.spawn_min_m), ("spawn_max", t.spawn_max_m))
+        ("count", t.vehicles), ("spawn_min", t.spawn_min_m), ("spawn_max", t.spawn_max_m),
+        ("pedestrians", t.pedestrians))
         if value is not None})
     if traffic.spawn_min >= traffic.spawn_max:
         raise ValueError(f"{trial.scenario}: spawn range {traffic.spawn_min:g} to "
