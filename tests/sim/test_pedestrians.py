@@ -20,12 +20,10 @@ from udmc_sumo.observation import Observation
 from udmc_sumo.scenario import Scenario, load_scenario
 from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo
 from udmc_sumo.sim.ego import EGO_ID, Ego
-from udmc_sumo.sim.pedestrians import PEDESTRIAN_PREFIX
+from udmc_sumo.sim.pedestrians import PEDESTRIAN_PREFIX, sidewalk
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sim.traffic import Traffic
 from udmc_sumo.vehicle import VehicleParams
-
-pytestmark = pytest.mark.slow  # real SUMO sessions
 
 town03 = pytest.mark.skipif(TOWN03 is None, reason=TOWN03_MISSING)
 
@@ -57,11 +55,29 @@ def populate(scenario: Scenario, seed: int, steps: int = 1) -> dict[str, Any]:
             "network": network, "start": (scenario.ego.start.x, scenario.ego.start.y)}
 
 
+@dataclasses.dataclass(frozen=True)
+class StubLane:
+    index: int
+    allowed: frozenset[str]
+
+    def allows(self, vclass: str) -> bool:
+        return vclass in self.allowed
+
+
+def test_persons_walk_on_the_first_pedestrian_only_lane_of_an_edge() -> None:
+    # SUMO's getSidewalk: CARLA's wide sidewalks are three pedestrian lanes, persons use one.
+    shared, walk = frozenset({"passenger", "pedestrian"}), frozenset({"pedestrian"})
+    assert sidewalk([StubLane(2, walk), StubLane(0, shared), StubLane(1, walk)]).index == 1
+    assert sidewalk([StubLane(1, shared), StubLane(0, shared)]).index == 0
+    assert sidewalk([StubLane(0, frozenset({"passenger"}))]) is None
+
+
 def placed_key(run: dict[str, Any]) -> list[tuple[Any, ...]]:
     return [(p.id, p.start.lane.id, p.start.s, p.goal.lane.id, p.goal.s, p.speed)
             for p in run["placed"]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "count", "spawn"), [
     ("mix_t_u", 5, (30.0, 150.0)),
     pytest.param("town03_mix_t_u", 20, (10.0, 150.0), marks=town03),
@@ -84,6 +100,7 @@ def test_pedestrians_start_on_sidewalks_apart_and_in_the_spawn_range(
         assert 100.0 <= p.walk_m <= 400.0 and 1.0 <= p.speed <= 1.5
 
 
+@pytest.mark.slow
 def test_same_seed_same_pedestrians_other_seed_others() -> None:
     scenario = with_traffic("mix_t_u", pedestrians=5)
     first, again, other = (populate(scenario, seed) for seed in (0, 0, 1))
@@ -96,6 +113,7 @@ def test_same_seed_same_pedestrians_other_seed_others() -> None:
     assert placed_key(busier) == placed_key(first)
 
 
+@pytest.mark.slow
 def test_pedestrians_walk_over_the_crossings() -> None:
     scenario = with_traffic("mix_t_u", pedestrians=5)
     network = load_network(scenario)
@@ -115,6 +133,7 @@ def test_pedestrians_walk_over_the_crossings() -> None:
     assert len(crossed) >= 3, crossed
 
 
+@pytest.mark.slow
 def test_network_without_sidewalks_spawns_none_with_one_warning(
         caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.WARNING, logger="udmc_sumo.sim.pedestrians"):
@@ -124,6 +143,7 @@ def test_network_without_sidewalks_spawns_none_with_one_warning(
     assert len(warnings) == 1 and "no sidewalks" in warnings[0].getMessage()
 
 
+@pytest.mark.slow
 def test_udmc_sees_the_random_pedestrians() -> None:
     seen: list[Observation] = []
 

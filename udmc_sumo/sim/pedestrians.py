@@ -72,13 +72,14 @@ class PlacedPedestrian:
 
 
 def sidewalk_points(network: RoadNetwork) -> list[SidewalkPoint]:
-    """Every ``_SPACING`` metres along every sidewalk of the network, in a stable order."""
+    """Every ``_SPACING`` metres along every sidewalk (closed to road vehicles) of the network,
+    in a stable order."""
     out = []
     for edge_id in sorted({lane.edge_id for lane in network.lanes.values()
                            if not lane.is_internal}):
         lane = sidewalk(network.edge_lanes(edge_id))
-        if lane is None or lane.length < _MIN_LANE:
-            continue
+        if lane is None or lane.is_vehicle_lane or lane.length < _MIN_LANE:
+            continue  # where persons would walk on the road, none is spawned
         for s in np.arange(_END_MARGIN, lane.length - _END_MARGIN, _SPACING):
             x, y = lane.position(float(s), 0.0)
             out.append(SidewalkPoint(lane, float(s), float(x), float(y),
