@@ -51,7 +51,8 @@ def test_a_driver_that_ignores_a_red_light_has_its_run_counted(nets, tmp_path: P
 
 def _benchmark(out: Path, *extra: str) -> int:
     return main(["benchmark", "--town", "sig_inter", "--routes", "3", "--lengths", "60,200",
-                 "--driver", "sumo", "--vehicles", "5", "--workers", "1", "-q",
+                 "--driver", "sumo", "--vehicles", "5", "--pedestrians", "4", "--workers", "1",
+                 "-q",
                  "--out", str(out), *extra])
 
 
@@ -111,10 +112,14 @@ def test_the_paper_routes_on_town03_snap_and_run_end_to_end(tmp_path: Path) -> N
     (["--town", "sig_inter", "--lengths", "5000,6000"], "found 0 of 2 routes"),
     (["--town", "sig_inter", "--driver", "nobody"], "unknown driver"),
     (["--town", "sig_inter", "--spawn-range", "50,10"], "needs 0 <= MIN < MAX"),
+    (["--town", "sig_inter", "--pedestrians", "-1"], "--pedestrians"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args: list[str], message: str, tmp_path: Path,
                                           capsys: pytest.CaptureFixture) -> None:
-    code = main(["benchmark", "--routes", "2", "--out", str(tmp_path / "o"), *args])
+    try:
+        code = main(["benchmark", "--routes", "2", "--out", str(tmp_path / "o"), *args])
+    except SystemExit as exc:  # argparse's own check of an option
+        code = exc.code
     err = capsys.readouterr().err
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1, err

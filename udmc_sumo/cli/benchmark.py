@@ -48,6 +48,9 @@ def add_parser(sub: Any) -> None:
                         "default udmc)")
     p.add_argument("--vehicles", type=integer_arg(0, 1000), default=40, metavar="N",
                    help="random background vehicles (default 40)")
+    p.add_argument("--pedestrians", type=integer_arg(0, 1000), default=0, metavar="N",
+                   help="random pedestrians on the sidewalks near each route's start "
+                        "(default 0)")
     p.add_argument("--spawn-range", type=list_arg(float), default=(10.0, 200.0),
                    metavar="MIN,MAX",
                    help="[m] distance from the ego where they are spawned (default 10,200)")
@@ -90,7 +93,8 @@ def build_benchmark(args: argparse.Namespace) -> tuple[Any, Any]:
             raise ValueError("--spawn-range and --lengths take MIN,MAX")
         traffic = RouteTraffic(vehicles=args.vehicles, spawn_min_m=args.spawn_range[0],
                                spawn_max_m=args.spawn_range[1],
-                               target_speed_kmh=args.target_speed)
+                               target_speed_kmh=args.target_speed,
+                               pedestrians=args.pedestrians)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     network = load_town(town)

@@ -43,11 +43,17 @@ class RouteTraffic:
     spawn_max_m: float = 200.0
     target_speed_kmh: float = 30.0
     """The ego's cruise speed (capped by each lane's limit)."""
+    pedestrians: int = 0
+    """Random pedestrians on the sidewalks within the spawn range of the route's start."""
 
     def __post_init__(self) -> None:
         if isinstance(self.vehicles, bool) or not isinstance(self.vehicles, int) \
                 or not 0 <= self.vehicles <= 1000:
             raise ValueError(f"vehicles must be an integer in [0, 1000], got {self.vehicles!r}")
+        if isinstance(self.pedestrians, bool) or not isinstance(self.pedestrians, int) \
+                or not 0 <= self.pedestrians <= 1000:
+            raise ValueError(f"pedestrians must be an integer in [0, 1000], got "
+                             f"{self.pedestrians!r}")
         if not (0 <= self.spawn_min_m < self.spawn_max_m and math.isfinite(self.spawn_max_m)):
             raise ValueError(f"spawn range {self.spawn_min_m:g} to {self.spawn_max_m:g} m: "
                              "needs 0 <= MIN < MAX")
@@ -112,7 +118,7 @@ def route_scenario(town: Path, planned: PlannedRoute, traffic: RouteTraffic, see
                     start_heading=float(first.lane.heading_at(first.match.s))),
         description=f"benchmark route {planned.id}", seed=seed,
         traffic=TrafficSpec(count=traffic.vehicles, spawn_min=traffic.spawn_min_m,
-                            spawn_max=traffic.spawn_max_m),
+                            spawn_max=traffic.spawn_max_m, pedestrians=traffic.pedestrians),
         lights=lights)
 
 
