@@ -67,7 +67,11 @@ def execute_trial(trial: TrialLike, runs_root: Path, time_limit_s: float | None)
                 with _live_lock:
                     _live.discard(proc)
         if result_file.is_file():
-            return json.loads(result_file.read_text(encoding="utf-8"))
+            record = json.loads(result_file.read_text(encoding="utf-8"))
+            # Filed under the key the parent asked for: a child running other code (a checkout
+            # updated mid-sweep) must not store its result where the sweep never looks.
+            record["key"] = trial.key
+            return record
         tail = _last_line(run_dir / WORKER_LOG)
         return failure_record(trial, "worker died", f"exit code {code}" +
                               (f": {tail}" if tail else ""), time.perf_counter() - t0)
