@@ -27,6 +27,12 @@ TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
 """CARLA's Town03 from the shared data, or None: tests that need it skip."""
 TOWN03_MISSING = "CARLA Town03.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
 
+
+def carla_town(name: str) -> Path | None:
+    """CARLA's ``name``.xodr from the shared data, or None (tests that need it skip)."""
+    return next((d / "carla" / f"{name}.xodr" for d in data_dirs()
+                 if (d / "carla" / f"{name}.xodr").is_file()), None)
+
 MINIMAL_SCENARIO = """
 name = "t"
 network = "ml_acc"

@@ -2,8 +2,9 @@
 
 ``RouteMonitor`` is the episode's ``end_check``: fed each step's true Observation, it measures
 the ego's progress along the route (the route's length less SUMO's driving distance to the
-goal), its deviation from the route (distance from the route's centreline) and whether it is on
-the route's lanes, and asks ``metrics.leaderboard.RouteEndChecker`` whether the run ends
+goal), its deviation from the route (distance from the nearest centreline of the route's lanes,
+``routing.route_lanes``: the route as SUMO has it, whatever path the driver plans) and whether
+it is on the route's lanes, and asks ``metrics.leaderboard.RouteEndChecker`` whether the run ends
 (goal, blocked, route deviation, time limit). After the run, ``route_infractions`` turns its
 record and the episode's metric events into the leaderboard's infractions.
 
@@ -23,9 +24,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from scipy.spatial import cKDTree
+
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.reference_path import ReferencePath
-from udmc_sumo.maps.routing import Route
+from udmc_sumo.maps.routing import Route, route_lanes
 from udmc_sumo.metrics.leaderboard import (
     EndConditions,
     EndReason,
@@ -36,6 +39,9 @@ from udmc_sumo.metrics.leaderboard import (
     off_route_stretches,
 )
 from udmc_sumo.observation import Observation
+
+CENTRELINE_STEP_M = 1.0
+"""Spacing of the points the deviation from the route is measured to [m]."""
 
 END_REASONS = {"goal": EndReason.GOAL, "blocked": EndReason.BLOCKED,
                "route_deviation": EndReason.ROUTE_DEVIATION, "timeout": EndReason.TIMEOUT,
@@ -63,9 +69,11 @@ class RouteMonitor:
 
     def __post_init__(self) -> None:
         self.checker = RouteEndChecker(self.route.length_m, self.conditions)
-        self.path = ReferencePath.from_route(self.network, self.route)
         self.edges = frozenset(self.route.edges)
-        self._s: float | None = None
+        lanes = [self.network.lanes[i] for i in sorted(route_lanes(self.network, self.route))]
+        points = np.vstack([ln.positions(np.linspace(0.0, ln.length, max(
+            2, math.ceil(ln.length / CENTRELINE_STEP_M) + 1))) for ln in lanes])
+        self._centrelines = cKDTree(points)
 
     @property
     def progress_m(self) -> float:
@@ -78,18 +86,15 @@ class RouteMonitor:
 
     def __call__(self, obs: Observation) -> str | None:
         x, y = float(obs.ego[0]), float(obs.ego[1])
-        s, r = self.path.local_coordinates((x, y), s_hint=self._s)
-        if abs(r) > self.conditions.max_deviation_m:  # the hint may have lost it: look anew
-            s, r = self.path.local_coordinates((x, y))
-        self._s = s
+        deviation = float(self._centrelines.query((x, y))[0])
         progress = self.route.length_m - obs.distance_to_goal \
             if math.isfinite(obs.distance_to_goal) else 0.0
         self.t.append(float(obs.time))
         self.xy.append((x, y))
         self.on_route.append(obs.lane is not None and (obs.lane.in_junction
                                                        or obs.lane.edge_id in self.edges))
-        self.deviation_m.append(abs(r))
-        reason = self.checker.check(obs.time, progress, abs(r))
+        self.deviation_m.append(deviation)
+        reason = self.checker.check(obs.time, progress, deviation)
         if reason is None:
             return None
         self.end_reason = reason

@@ -17,7 +17,7 @@ import heapq
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ import numpy as np
 from udmc_sumo.checks import check_choice, check_positive
 from udmc_sumo.maps.lane import ALL_CLASSES, Lane, LaneMatch
 from udmc_sumo.maps.network import RoadNetwork
-from udmc_sumo.maps.routing import ROUTE_LENGTH_WEIGHT, Route
+from udmc_sumo.maps.routing import ROUTE_LENGTH_WEIGHT, Route, route_lanes
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +54,9 @@ class GraphConfig:
     unless they cannot reach each other, as in ``RoadNetwork.route``."""
     search_radius: float = 5.0
     """Start and goal snap to lanes within this distance [m]."""
+    obey_markings: bool = True
+    """Lane changes only where the markings (and SUMO's change permissions) allow them; off:
+    wherever a neighbour lane open to ``vclass`` is (a route's last resort)."""
     vclass: str = "passenger"
     """SUMO vehicle class whose lanes, connections and lane-change permissions are used."""
 
@@ -89,6 +92,10 @@ class Waypoint:
     def xy(self) -> np.ndarray:
         return np.array([self.x, self.y])
 
+
+SHORTEST_CHANGE = 2.0
+"""Shortest lane change [m] of a route whose lanes connect by no longer one
+(``LaneGraph.astar_route``)."""
 
 _FOLLOW, _LEFT, _RIGHT = 0, 1, 2
 _VIA = {_FOLLOW: "lane", _LEFT: "left", _RIGHT: "right"}
@@ -174,9 +181,11 @@ class LaneGraph:
                 # Cost never below the straight distance, or A*'s heuristic would overestimate.
                 adj[last].append((target, max(h, gap), _FOLLOW))
             for kind, nb, allowed in ((_LEFT, network.left_of(lane),
-                                       lane.can_change_left(cfg.vclass)),
+                                       lane.can_change_left(cfg.vclass)
+                                       or not cfg.obey_markings),
                                       (_RIGHT, network.right_of(lane),
-                                       lane.can_change_right(cfg.vclass))):
+                                       lane.can_change_right(cfg.vclass)
+                                       or not cfg.obey_markings)):
                 j = index.get(nb.id) if (allowed and nb is not None) else None
                 if j is None:
                     continue
@@ -263,16 +272,38 @@ class LaneGraph:
     def astar_route(self, route: Route) -> list[Waypoint]:
         """Waypoint path along a ``RoadNetwork.route`` result: from its start lane and position
         to its goal lane and position, on its edges and the junction lanes between them (so the
-        path and SUMO's route agree); lanes may change on the way. Falls back to any lanes, with
-        a warning, when the route's own lanes do not connect at lane level."""
+        path and SUMO's route agree); lanes may change on the way.
+
+        When the route's lanes do not connect with lane changes of at least
+        ``min_change_length`` (a turn whose lane is reached only over short edges, as at a
+        junction right after another), the change may be as short as ``SHORTEST_CHANGE``; when
+        they connect only across a line that forbids the change (a start in a turn lane whose
+        turn the route does not take), the path crosses it (with a warning). A change on the
+        route beats a path that leaves it, which SUMO's route and the benchmark's judge would
+        call off the route. Only when that fails too does the path leave the route's lanes."""
         starts = [self._route_end(route.start_lane, route.start_s, "start")]
         goals = [self._route_end(route.goal_lane, route.goal_s, "goal")]
         points = (route.start_lane.position(route.start_s), route.goal_lane.position(route.goal_s))
+        mask = self._route_mask(route)
         try:
-            return self._search(starts, goals, self._route_mask(route), points)
+            return self._search(starts, goals, mask, points)
         except ValueError as exc:
-            log.warning("%s; planning on all lanes instead", exc)
-            return self._search(starts, goals, None, points)
+            first = exc
+        short = min(self.config.min_change_length, SHORTEST_CHANGE)
+        for markings, how in ((True, f"with lane changes of {short:g} m or more"),
+                              (False, "across a line that forbids the lane change")):
+            relaxed = replace(self.config, min_change_length=short, obey_markings=markings)
+            if relaxed == self.config:
+                continue
+            try:
+                path = LaneGraph.build(self.network, self.spacing, relaxed)._search(
+                    starts, goals, mask, points)
+            except ValueError:
+                continue
+            (log.info if markings else log.warning)("%s; planned %s", first, how)
+            return path
+        log.warning("%s; planning on all lanes instead", first)
+        return self._search(starts, goals, None, points)
 
     def _route_end(self, lane: Lane, s: float, what: str) -> _End:
         li = self._lane_index.get(lane.id)
@@ -282,22 +313,7 @@ class LaneGraph:
 
     def _route_mask(self, route: Route) -> list[bool]:
         """Lanes of the route's edges and of the junction lanes linking consecutive ones."""
-        net = self.network
-        keep: set[str] = set()
-        edges = list(route.edges)
-        for a, b in zip(edges, [*edges[1:], None], strict=True):
-            for lane in net.edge_lanes(a):
-                keep.add(lane.id)
-                if b is None:
-                    continue
-                for conn in net.connections_from(lane.id):
-                    if conn.to_edge != b:
-                        continue
-                    via, hops = conn.via_lane, 0
-                    while via and hops < 8:  # chained junction lanes
-                        keep.add(via)
-                        nxt = net.connections_from(via)
-                        via, hops = (nxt[0].via_lane if nxt else ""), hops + 1
+        keep = route_lanes(self.network, route)
         return [ln.id in keep for ln in self.lanes]
 
     def _search(self, starts: list[_End], goals: list[_End], mask: list[bool] | None,

@@ -179,3 +179,24 @@ def _lane_reaches(network: RoadNetwork, lane: Lane, next_edge: str, vclass: str)
 
 def _fmt(xy: Sequence[float] | np.ndarray) -> str:
     return f"{float(xy[0]):.2f}, {float(xy[1]):.2f}"
+
+
+def route_lanes(network: RoadNetwork, route: Route, max_hops: int = 8) -> frozenset[str]:
+    """Ids of the lanes a car on ``route`` may use: every lane of its edges and the junction
+    lanes of the connections between consecutive edges (a chain of up to ``max_hops``)."""
+    keep: set[str] = set()
+    edges = list(route.edges)
+    for a, b in zip(edges, [*edges[1:], None], strict=True):
+        for lane in network.edge_lanes(a):
+            keep.add(lane.id)
+            if b is None:
+                continue
+            for conn in network.connections_from(lane.id):
+                if conn.to_edge != b:
+                    continue
+                via, hops = conn.via_lane, 0
+                while via and hops < max_hops:
+                    keep.add(via)
+                    nxt = network.connections_from(via)
+                    via, hops = (nxt[0].via_lane if nxt else ""), hops + 1
+    return frozenset(keep)
