@@ -9,7 +9,8 @@ on F_TL (eq. 23) at its stop line. The rules add a stop of the reference at that
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +45,19 @@ class LightStop:
 
 
 def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: float,
-                      v0: float, half_width: float, yellow_decel: float) -> LightStop | None:
+                      v0: float, half_width: float, yellow_decel: float,
+                      ego_xy: Sequence[float] | None = None) -> LightStop | None:
     """The first light ahead that is red, or yellow while the ego (speed ``v0`` [m/s]) can
     stop for it with ``yellow_decel`` [m/s^2]; its field spans the ego's lane (``half_width``
-    [m] each side)."""
+    [m] each side).
+
+    eq. 23's lateral walls are straight lines in the stop line's frame: right for an ego on a
+    straight approach, wrong for one still round a bend or in the junction before (its centre
+    is outside them although it is in its lane, and their tangent-continued barrier costs
+    millions: Town10HD, an ego turning in a junction towards a red light 60 m on braked at
+    -5 m/s^2 and swerved into a car). With the ego's ``ego_xy``, the walls are moved out to hold
+    it: its distance from the stop line's axis plus a lane's half width, never narrower than
+    the lane."""
     for light in lights:
         if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
             continue
@@ -55,11 +65,20 @@ def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: f
             break
         if light.state is LightState.YELLOW and v0**2 > 2 * yellow_decel * light.distance:
             break  # too close to stop comfortably: yellow lets us pass
-        tl = np.array([1.0, *light.stop_line, half_width, -half_width])
+        walls = half_width
+        if ego_xy is not None:
+            walls = max(half_width, abs(_across(light.stop_line, ego_xy)) + half_width)
+        tl = np.array([1.0, *light.stop_line, walls, -walls])
         line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
                                  window=light.distance + STOP_LINE_WINDOW_M)
         return LightStop(tl=tl, line_s=line_s)
     return None
+
+
+def _across(line: np.ndarray, xy: Sequence[float]) -> float:
+    """Lateral coordinate of ``xy`` in the frame of a stop line ``(x, y, heading)`` [m]."""
+    dx, dy = float(xy[0]) - float(line[0]), float(xy[1]) - float(line[1])
+    return -dx * math.sin(float(line[2])) + dy * math.cos(float(line[2]))
 
 
 def virtual_stop_line(path: ReferencePath, line_s: float) -> np.ndarray:

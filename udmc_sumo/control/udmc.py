@@ -206,7 +206,7 @@ class UDMCDriver:
         front = 0.5 * self.context.vehicle.length
         s0, v0 = pose.s, float(obs.ego[3])
         light = light_to_stop_for(obs.lights, self.path, s0, v0, pose.half_width,
-                                  cfg.yellow_decel)
+                                  cfg.yellow_decel, ego_xy=obs.ego[:2])
         if light is not None and rules.red_light_stop:
             return Stop(light.tl, red_light_stop_s(light.line_s, s0, front, cfg.stop_margin))
         # A pedestrian in the ego's way, or a junction it must give way at, is a red light
