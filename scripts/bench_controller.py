@@ -14,6 +14,14 @@ solver's timings are disturbed by the other's cache footprint (interleaved, ours
 (paper over ours), and the mean of every cost term (``control.cost.COST_TERMS``, the names of
 ``Command.potentials``) over the steps of both, so a difference in time can be read against a
 difference in the plans. Episodes run one after another (2-core machine).
+
+Then the split of our step (``UDMCDriver.last_split_ms``: prediction, the rest of the
+preparation, solve, fallback; mean and p50 over all steps), and its growth with the number of
+agents in range: the first scenario's recorded observations are replayed open loop (the ego as
+it drove) with their agents replaced by 0, 10, 20 and 30 synthetic vehicles (``--agents``) on a
+fixed grid around the ego, 7 to 47 m away and moving with it, each replay by a fresh Driver
+warm-starting from its own solutions; prints p50/p99 per count and p50 at the most over p50 at
+none. The script imports this checkout, not an installed copy.
 """
 
 from __future__ import annotations
@@ -27,12 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout first
+
 from udmc_sumo.control.cost import COST_TERMS
 from udmc_sumo.control.ocp import UdmcOcp, shift_guess
 from udmc_sumo.control.udmc import UdmcConfig, UDMCDriver
 from udmc_sumo.driver import Command, DriverContext
 from udmc_sumo.experiments.episode import run_episode
-from udmc_sumo.observation import Observation
+from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind, Observation
 from udmc_sumo.scenario import load_scenario
 
 BUILTIN = ("ml_acc", "roundabout", "sig_inter", "mix_t_u")
@@ -46,11 +56,15 @@ class RecordingUDMC(UDMCDriver):
         self.ours_ms: list[float] = []
         self.terms: list[dict[str, float]] = []
         self.inputs: list[tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray], float]] = []
+        self.splits: list[dict[str, float]] = []
+        self.observations: list[Observation] = []
 
     def step(self, observation: Observation) -> Command:
         t0 = time.perf_counter()
         command = super().step(observation)
         self.ours_ms.append((time.perf_counter() - t0) * 1e3)
+        self.splits.append(dict(self.last_split_ms))
+        self.observations.append(observation)
         self.terms.append(command.potentials)
         x, u = self.last_guess
         self.inputs.append((self.last_params.copy(), observation.ego.copy(), (x.copy(), u.copy()),
@@ -83,6 +97,51 @@ def replay_paper(driver: RecordingUDMC
     return times, failures, terms
 
 
+GRID_DX = (-40.0, -25.0, -10.0, 10.0, 25.0, 40.0)
+GRID_DY = (-14.0, -10.5, -7.0, 7.0, 10.5)
+"""Synthetic vehicles sit at these ego-frame offsets [m] (ahead, left positive): 30 places
+in range of the vehicle fields (60 m), none in the ego's lane."""
+
+
+def with_synthetic_vehicles(obs: Observation, count: int, order: np.ndarray, dt: float
+                            ) -> Observation:
+    """``obs`` with its agents replaced by ``count`` vehicles moving with the ego, taken from
+    the grid in the fixed (shuffled) ``order``."""
+    x, y, yaw, v = (float(obs.ego[i]) for i in range(4))
+    c, s = np.cos(yaw), np.sin(yaw)
+    grid = [(dx, dy) for dx in GRID_DX for dy in GRID_DY]
+    back = np.arange(HISTORY_LEN - 1, -1, -1) * dt * v  # metres driven since each history row
+    agents = []
+    for i in order[:count]:
+        dx, dy = grid[i]
+        px, py = x + c * dx - s * dy, y + s * dx + c * dy
+        hist = np.column_stack([px - c * back, py - s * back, np.full(HISTORY_LEN, yaw),
+                                np.full(HISTORY_LEN, v * c), np.full(HISTORY_LEN, v * s)])
+        agents.append(Agent(id=f"synthetic{i}", kind=AgentKind.VEHICLE,
+                            pose=np.array([px, py, yaw]), velocity=np.array([v * c, v * s]),
+                            speed=v, accel=0.0, length=4.7, width=1.85, history=hist))
+    return replace(obs, agents=tuple(agents))
+
+
+def agent_growth(recorded: RecordingUDMC, counts: list[int]) -> dict[int, dict[str, float]]:
+    """Step times of fresh Drivers replaying ``recorded``'s observations with ``count``
+    synthetic vehicles in range, for each count."""
+    order = np.random.default_rng(0).permutation(len(GRID_DX) * len(GRID_DY))
+    out = {}
+    for count in counts:
+        driver = UDMCDriver(recorded.config)
+        driver.ocp = recorded.ocp  # the same configuration: no rebuild
+        driver.reset(recorded.context)
+        ms = []
+        for obs in recorded.observations:
+            seen = with_synthetic_vehicles(obs, count, order, recorded.context.dt)
+            t0 = time.perf_counter()
+            driver.step(seen)
+            ms.append((time.perf_counter() - t0) * 1e3)
+        out[count] = stats(ms)
+    return out
+
+
 def term_means(steps: list[dict[str, float]]) -> dict[str, float]:
     """Mean of each cost term over the steps, in the order of the cost table."""
     names = [t.name for t in COST_TERMS if steps and t.name in steps[0]]
@@ -101,7 +160,12 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--max-time", type=float, default=None, metavar="S",
                     help="cut each episode after S simulated seconds")
+    ap.add_argument("--agents", default="0,10,20,30", metavar="N,N,...",
+                    help="agent counts of the growth replay")
     args = ap.parse_args()
+    args.agents = [int(n) for n in args.agents.split(",")]
+    splits: list[dict[str, float]] = []
+    first: RecordingUDMC | None = None
     ours: list[float] = []
     paper: list[float] = []
     ours_terms: list[dict[str, float]] = []
@@ -118,6 +182,8 @@ def main() -> int:
               f"{p['p50_ms']:7.2f} {p['p99_ms']:7.2f} {p['max_ms']:8.2f}  "
               f"{paper_failures:>5}", flush=True)
         ours += driver.ours_ms
+        splits += driver.splits
+        first = first or driver
         paper += paper_ms
         ours_terms += driver.terms
         paper_terms += replay_terms
@@ -129,12 +195,27 @@ def main() -> int:
     mo, mp = term_means(ours_terms), term_means(paper_terms)
     print("mean cost terms (ours | paper): " + ", ".join(
         f"{name} {mo[name]:.3g} | {mp.get(name, float('nan')):.3g}" for name in mo))
-    print("targets (ours): p50 <= 5 ms " + ("met" if o["p50_ms"] <= 5 else "NOT met")
-          + ", p99 <= 20 ms " + ("met" if o["p99_ms"] <= 20 else "NOT met"))
+    split = {part: {"mean_ms": float(np.mean([s[part] for s in splits])),
+                    "p50_ms": float(np.median([s[part] for s in splits]))}
+             for part in splits[0]}
+    print("step split (mean / p50 ms): " + ", ".join(
+        f"{part} {v['mean_ms']:.2f} / {v['p50_ms']:.2f}" for part, v in split.items()))
+    growth = agent_growth(first, args.agents)
+    for count, g in growth.items():
+        print(f"{count:>3} agents in range: p50 {g['p50_ms']:.2f} ms, p99 {g['p99_ms']:.2f} ms, "
+              f"max {g['max_ms']:.2f} ms")
+    counts = sorted(growth)
+    rise = growth[counts[-1]]["p50_ms"] / growth[counts[0]]["p50_ms"]
+    print(f"p50 growth {counts[0]} -> {counts[-1]} agents: {rise:.2f}x")
+    print("targets (ours): p50 <= 1.5 ms " + ("met" if o["p50_ms"] <= 1.5 else "NOT met")
+          + ", p99 <= 6 ms " + ("met" if o["p99_ms"] <= 6 else "NOT met")
+          + ", paper/ours >= 4 " + ("met" if ratio >= 4 else "NOT met")
+          + ", growth <= 1.5x " + ("met" if rise <= 1.5 else "NOT met"))
     if args.json is not None:
         args.json.write_text(json.dumps({"ours": o, "paper": p, "ratio_p50": ratio,
-                                              "terms": {"ours": mo, "paper": mp}}, indent=2)
-                             + "\n")
+                                         "terms": {"ours": mo, "paper": mp}, "split": split,
+                                         "agents": {str(k): v for k, v in growth.items()},
+                                         "growth_p50": rise}, indent=2) + "\n")
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import pandas as pd
 import pytest
 from udmc_testing import Exploding, ScriptedControl
 
-from udmc_sumo.driver import EgoMode
+from udmc_sumo.driver import DriverContext, EgoMode
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.scenario import Point, ScenarioError, VehicleSpec, load_scenario
@@ -162,3 +163,18 @@ def test_moved_ego_gets_its_route_back_after_sumo_cut_it_short() -> None:
         assert api.vehicle.getRoadID(EGO_ID) == home.edge_id
         assert tuple(api.vehicle.getRoute(EGO_ID)) == tuple(route.edges)  # and set again
         assert ego.route_restores == 1 and ego.route_replans == 1
+
+
+class _SlowReset(ScriptedControl):
+    """Takes 0.3 s to reset, as a Driver building its solver would."""
+
+    def reset(self, context: DriverContext) -> None:
+        time.sleep(0.3)
+        super().reset(context)
+
+
+def test_startup_time_covers_the_drivers_reset_and_ends_at_the_first_step() -> None:
+    result = run_episode(load_scenario("ml_acc"), _SlowReset(lambda t: (0.0, 0.0)),
+                         max_time=1.0)
+    s = result.summary
+    assert 0.3 <= s["startup_s"] < s["wall_time_s"]

@@ -129,6 +129,7 @@ class UDMCDriver:
         self.config = config
         self.ocp: UdmcOcp | None = None
         self.predictors: dict[str, Predictor] = {}
+        self.last_split_ms: dict[str, float] = {}
 
     # -- set-up -------------------------------------------------------------------------------
     def reset(self, context: DriverContext) -> None:
@@ -160,14 +161,17 @@ class UDMCDriver:
         t0 = time.perf_counter()
         pose = self._observe(obs)
         agents = self._predict(obs, pose)
+        t1 = time.perf_counter()
         stop = self._choose_stop(obs, pose)
         values = self._fill(obs, pose, agents, stop)
         params = self.ocp.layout.pack(values)
         x_guess, u_guess = self._guess(obs.ego, values["ref"])
-        prep_ms = (time.perf_counter() - t0) * 1e3
+        t2 = time.perf_counter()
+        prep_ms = (t2 - t0) * 1e3
         # Kept for shadow solves of other solver configurations on identical inputs (benchmarks).
         self.last_params, self.last_guess = params, (x_guess, u_guess)
         res = self.ocp.solve(params, x_guess, u_guess, self.v_max, self._lam_g)
+        t3 = time.perf_counter()
         if res.success:
             self._plan_x, self._plan_u, self._lam_g = res.x, res.u, res.lam_g
             self._since_success = 0
@@ -175,6 +179,12 @@ class UDMCDriver:
         else:
             self._lam_g = None
             control, planned = self._fallback(obs.ego, values["ref"])
+        t4 = time.perf_counter()
+        # Where this step's time went [ms] (the benchmarks read it): prediction (the path pose
+        # included), the rest of the preparation, the solve (with its cost-term evaluation and
+        # any retry) and the fallback.
+        self.last_split_ms = {"predict": (t1 - t0) * 1e3, "prepare": (t2 - t1) * 1e3,
+                              "solve": (t3 - t2) * 1e3, "fallback": (t4 - t3) * 1e3}
         self._u_prev = np.asarray(control, dtype=float)
         return Command(
             control=self._u_prev.copy(), planned_states=planned, predictions=agents.means(),

@@ -90,6 +90,8 @@ class _Loop:
     signal: str = ""
     scene: SceneLog | None = None
     plant: dict[str, Any] = field(default_factory=dict)
+    first_step_wall: float | None = None
+    """``perf_counter`` when the first control step began (start-up ends there)."""
 
 
 def load_network(scenario: Scenario) -> RoadNetwork:
@@ -260,6 +262,8 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
             break
         seen = obs if observation_filter is None else observation_filter(obs)
         t0 = time.perf_counter()
+        if loop.first_step_wall is None:
+            loop.first_step_wall = t0
         command = driver.step(seen)
         loop.step_ms.append((time.perf_counter() - t0) * 1e3)
         loop.rows.append(_row(obs, command, ego, loop.step_ms[-1]))
@@ -355,6 +359,9 @@ def _finish(scenario: Scenario, driver: Driver, seed: int, route: Route, loop: _
         "travel_time_s": round(sim_time, 4) if reached else None,
         "sim_time_s": round(sim_time, 4), "steps": len(loop.rows),
         "wall_time_s": round(time.perf_counter() - wall0, 3),
+        # From the call to the first control step: network, SUMO, traffic, the Driver's reset.
+        "startup_s": None if loop.first_step_wall is None
+        else round(loop.first_step_wall - wall0, 3),
         "route_length_m": round(route.length_m, 2),
         "route_edges": list(route.edges),
         "start_offset_m": round(route.start_offset_m, 3),

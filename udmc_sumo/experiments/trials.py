@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 SUMMARY_KEYS = ("reached_goal", "end_reason", "travel_time_s", "sim_time_s", "collisions",
                 "rule_violations", "rule_violations_by_kind", "impolite", "ttc_alarm_s",
                 "ttc_valid_fraction", "step_ms_mean", "step_ms_std", "step_ms_p99",
-                "metric_steps", "steps", "solver_failures", "error")
+                "metric_steps", "steps", "solver_failures", "startup_s", "error")
 """What a trial's record keeps of the episode's summary.json (the whole one is in its run
 folder)."""
 
