@@ -1,16 +1,20 @@
 """Wall time of the UDMC Driver's step: our solver configuration against the paper's.
 
-    python scripts/bench_controller.py [--json FILE] [--max-time S] [SCENARIO ...]
+    python scripts/bench_controller.py [--json FILE] [--max-time S] [--codegen MODE]
+                                       [--agents N,N,...] [SCENARIO ...]
 
-Runs the four built-in scenarios (default) with the ``udmc`` driver in closed loop, timing each
-``Driver.step`` and recording the NLP it solved (parameters, initial guess). After each episode
-the *same* NLPs are solved again, in order, with the paper's configuration: IPOPT, ``max_iter``
-30 and the authors' options (tol and acceptable_tol 1e-8, no multiplier warm start),
-warm-started from its own previous solution. So both are timed on identical inputs; our closed
-loop decides the trajectory. A paper step is the parameter preparation (ours, the same work)
-plus its solve. The replay runs after the episode rather than interleaved, so that neither
+Runs the four built-in scenarios (default) with the ``udmc`` driver in closed loop, its OCP
+compiled (``--codegen build``: compiled and cached on the first run, tens of seconds), timing
+each ``Driver.step`` and recording the NLP it solved (parameters, initial guess). After each
+episode the *same* NLPs are solved again, in order, by our configuration interpreted
+(``codegen="off"``, the before of the compiled build) and by the paper's configuration: IPOPT,
+``max_iter`` 30 and the authors' options (tol and acceptable_tol 1e-8, no multiplier warm
+start), interpreted as the authors ran it, each warm-started from its own previous solution.
+So all are timed on identical inputs; our closed loop decides the trajectory. A replayed step is
+the parameter preparation (ours, the same work) plus its solve. The replay runs after the
+episode rather than interleaved, so that neither
 solver's timings are disturbed by the other's cache footprint (interleaved, ours measured
-0.7 ms slower at the median). Prints median, p99 and max for both and the ratio of the medians
+0.7 ms slower at the median). Prints median, p99 and max of each and the ratio of the medians
 (paper over ours), and the mean of every cost term (``control.cost.COST_TERMS``, the names of
 ``Command.potentials``) over the steps of both, so a difference in time can be read against a
 difference in the plans. Episodes run one after another (2-core machine).
@@ -38,7 +42,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout first
 
 from udmc_sumo.control.cost import COST_TERMS
-from udmc_sumo.control.ocp import UdmcOcp, shift_guess
+from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
+from udmc_sumo.control.solver_cache import CODEGEN_MODES
 from udmc_sumo.control.udmc import UdmcConfig, UDMCDriver
 from udmc_sumo.driver import Command, DriverContext
 from udmc_sumo.experiments.episode import run_episode
@@ -72,15 +77,19 @@ class RecordingUDMC(UDMCDriver):
         return command
 
 
-def replay_paper(driver: RecordingUDMC
-                 ) -> tuple[list[float], int, list[dict[str, float]]]:
-    """Solve every recorded step's NLP with the paper's configuration, warm-started from its
-    own previous solution (shifted), as in its own closed loop; returns step times, failures
-    and the cost terms of each solution."""
+def paper_config(ours: OcpConfig) -> OcpConfig:
+    """The paper's solver configuration, interpreted as the authors ran it."""
+    return replace(ours, solver="ipopt", max_iter=30, paper_solver_options=True, codegen="off")
+
+
+def replay(driver: RecordingUDMC, config: OcpConfig
+           ) -> tuple[list[float], int, list[dict[str, float]]]:
+    """Solve every recorded step's NLP with the OCP configuration ``config``, warm-started from
+    its own previous solution (shifted), as in its own closed loop; returns step times (our
+    preparation plus its solve), failures and the cost terms of each solution."""
     assert driver.ocp is not None
     ctx = driver.context
-    paper = UdmcOcp(replace(driver.ocp.config, solver="ipopt", max_iter=30,
-                            paper_solver_options=True), ctx.vehicle, driver.ocp.rules, ctx.dt)
+    paper = UdmcOcp(config, ctx.vehicle, driver.ocp.rules, ctx.dt)
     plan: tuple[np.ndarray, np.ndarray] | None = None
     times, failures, terms = [], 0, []
     for params, ego, guess, prep_ms in driver.inputs:
@@ -160,37 +169,46 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--max-time", type=float, default=None, metavar="S",
                     help="cut each episode after S simulated seconds")
+    ap.add_argument("--codegen", default="build", choices=CODEGEN_MODES,
+                    help="our OCP's build (OcpConfig.codegen; default: compiled, cached)")
     ap.add_argument("--agents", default="0,10,20,30", metavar="N,N,...",
                     help="agent counts of the growth replay")
     args = ap.parse_args()
     args.agents = [int(n) for n in args.agents.split(",")]
     splits: list[dict[str, float]] = []
+    interpreted: list[float] = []
     first: RecordingUDMC | None = None
     ours: list[float] = []
     paper: list[float] = []
     ours_terms: list[dict[str, float]] = []
     paper_terms: list[dict[str, float]] = []
     print(f"{'scenario':<12} {'steps':>6} {'end':>10}  {'ours p50/p99/max ms':>24}  "
-          f"{'paper p50/p99/max ms':>24}  paper fails")
+          f"{'interpreted p50/p99/max':>24}  {'paper p50/p99/max ms':>24}  paper fails")
+    config = UdmcConfig(ocp=replace(OcpConfig(), codegen=args.codegen))
     for name in args.scenarios:
-        driver = RecordingUDMC(UdmcConfig())
+        driver = RecordingUDMC(config)
         result = run_episode(load_scenario(name), driver, max_time=args.max_time)
-        paper_ms, paper_failures, replay_terms = replay_paper(driver)
-        o, p = stats(driver.ours_ms), stats(paper_ms)
+        if driver.ocp is not None and not driver.ocp.compiled and args.codegen != "off":
+            print("(ours is NOT compiled: see the log)")
+        interp_ms, _, _ = replay(driver, replace(config.ocp, codegen="off"))
+        paper_ms, paper_failures, replay_terms = replay(driver, paper_config(config.ocp))
+        o, i, p = stats(driver.ours_ms), stats(interp_ms), stats(paper_ms)
         print(f"{name:<12} {len(driver.ours_ms):>6} {result.summary['end_reason']:>10}  "
-              f"{o['p50_ms']:7.2f} {o['p99_ms']:7.2f} {o['max_ms']:8.2f}  "
-              f"{p['p50_ms']:7.2f} {p['p99_ms']:7.2f} {p['max_ms']:8.2f}  "
-              f"{paper_failures:>5}", flush=True)
+              + "  ".join(f"{x['p50_ms']:7.2f} {x['p99_ms']:7.2f} {x['max_ms']:8.2f}"
+                          for x in (o, i, p))
+              + f"  {paper_failures:>5}", flush=True)
         ours += driver.ours_ms
+        interpreted += interp_ms
         splits += driver.splits
         first = first or driver
         paper += paper_ms
         ours_terms += driver.terms
         paper_terms += replay_terms
-    o, p = stats(ours), stats(paper)
+    o, i, p = stats(ours), stats(interpreted), stats(paper)
     ratio = p["p50_ms"] / o["p50_ms"]
     print(f"\nall {len(ours)} steps: ours p50 {o['p50_ms']:.2f} ms, p99 {o['p99_ms']:.2f} ms, "
-          f"max {o['max_ms']:.2f} ms | paper p50 {p['p50_ms']:.2f} ms, p99 {p['p99_ms']:.2f} ms, "
+          f"max {o['max_ms']:.2f} ms | interpreted p50 {i['p50_ms']:.2f} ms, "
+          f"p99 {i['p99_ms']:.2f} ms | paper p50 {p['p50_ms']:.2f} ms, p99 {p['p99_ms']:.2f} ms, "
           f"max {p['max_ms']:.2f} ms | ratio p50 paper/ours {ratio:.2f}")
     mo, mp = term_means(ours_terms), term_means(paper_terms)
     print("mean cost terms (ours | paper): " + ", ".join(
@@ -212,7 +230,8 @@ def main() -> int:
           + ", paper/ours >= 4 " + ("met" if ratio >= 4 else "NOT met")
           + ", growth <= 1.5x " + ("met" if rise <= 1.5 else "NOT met"))
     if args.json is not None:
-        args.json.write_text(json.dumps({"ours": o, "paper": p, "ratio_p50": ratio,
+        args.json.write_text(json.dumps({"ours": o, "interpreted": i, "paper": p,
+                                         "ratio_p50": ratio,
                                          "terms": {"ours": mo, "paper": mp}, "split": split,
                                          "agents": {str(k): v for k, v in growth.items()},
                                          "growth_p50": rise}, indent=2) + "\n")

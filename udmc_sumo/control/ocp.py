@@ -14,14 +14,17 @@ configuration and each control step only fills one parameter vector. The cost is
 from __future__ import annotations
 
 import logging
+import tempfile
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from udmc_sumo.checks import check_choice, check_positive, check_range
+from udmc_sumo.control import solver_cache
 from udmc_sumo.control.cost import active_terms, make_stage
 from udmc_sumo.control.potentials.config import PotentialConfig
 from udmc_sumo.control.rules.switches import RulesConfig
@@ -113,6 +116,11 @@ class OcpConfig:
     paper_solver_options: bool = False
     """Use the authors' IPOPT options (tol 1e-8, acceptable_tol 1e-8), for comparisons."""
     potentials: PotentialConfig = field(default_factory=PotentialConfig)
+    codegen: str = "cached"
+    """The NLP's functions compiled to C (``control.solver_cache``): ``off`` (interpreted),
+    ``cached`` (compiled when the on-disk cache holds this configuration's build, else
+    interpreted) or ``build`` (compile and cache it when missing, once; interpreted, with a
+    warning, without a C compiler). Compiled and interpreted solves give the same numbers."""
 
     def __post_init__(self) -> None:
         for name in ("horizon", "max_iter", "line_slots", "fatrop_max_iter"):
@@ -121,6 +129,7 @@ class OcpConfig:
             check_range(self, name, 0, integer=True)
         check_choice(self, "vehicle_shape", VEHICLE_SHAPES)
         check_choice(self, "solver", SOLVERS)
+        check_choice(self, "codegen", solver_cache.CODEGEN_MODES)
         for name in ("use_ttc", "ipopt_retry", "paper_solver_options"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"OcpConfig.{name} must be True or False, "
@@ -224,6 +233,67 @@ class UdmcOcp:
 
     def _build(self) -> None:
         c, n = self.config, self.config.horizon
+        self.nw = (n + 1) * NXA + n * NU
+        self.ng = n * (NXA + NU)
+        self._g_eq = ([True] * NXA + [False] * NU) * n
+        self._index_helpers()
+        self._expressions: dict[str, ca.SX] | None = None
+        key = solver_cache.cache_key(self._identity())
+        cached = solver_cache.load(key) if c.codegen != "off" else None
+        if cached is None:
+            cached = self._build_solvers(key)
+        self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
+        self.compiled = cached.compiled
+
+    def _identity(self) -> tuple[str, ...]:
+        """What determines the NLP and its solvers (the cache key's parts)."""
+        return (repr(replace(self.config, codegen="off")), repr(self.vehicle), repr(self.rules),
+                repr(self.dt))
+
+    def _build_solvers(self, key: str) -> solver_cache.SolverSet:
+        """The NLP from its expressions; compiled and cached in ``build`` mode."""
+        c = self.config
+        compiler = solver_cache.find_compiler() if c.codegen == "build" else None
+        if c.codegen == "build" and compiler is None:
+            log.warning("no C compiler (%s) found: the OCP's functions stay interpreted",
+                        ", ".join(solver_cache.COMPILERS))
+        if compiler is not None:
+            with tempfile.TemporaryDirectory(prefix="udmc-jit-") as tmp:
+                try:
+                    t0 = time.perf_counter()
+                    solvers = self._symbolic_solvers(solver_cache.jit_options(compiler,
+                                                                              Path(tmp)))
+                    solver_cache.save(key, solvers)
+                    log.info("OCP compiled with %s in %.0f s and cached (%s)", compiler,
+                             time.perf_counter() - t0, key)
+                    return solvers
+                except RuntimeError as exc:  # the compiler failed: the interpreter still works
+                    log.warning("compiling the OCP failed (%s): its functions stay interpreted",
+                                exc)
+        return self._symbolic_solvers({})
+
+    def _symbolic_solvers(self, jit: dict[str, Any]) -> solver_cache.SolverSet:
+        c, nlp = self.config, self._nlp
+        solver = ca.nlpsol("udmc", c.solver, nlp, {**self._solver_options(), **jit})
+        retry = None
+        if c.solver == "fatrop" and c.ipopt_retry:
+            # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
+            retry_opts = self._solver_options(replace(c, solver="ipopt"))
+            retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
+            retry = ca.nlpsol("udmc_retry", "ipopt", nlp, {**retry_opts, **jit})
+        terms = ca.Function("terms", [nlp["x"], nlp["p"]], [self._term_totals], jit)
+        return solver_cache.SolverSet(solver, retry, terms, compiled=bool(jit))
+
+    @property
+    def _nlp(self) -> dict[str, ca.SX]:
+        """The NLP's expressions ``{x, p, f, g}``, built on first use (a cached solver needs
+        none)."""
+        if self._expressions is None:
+            self._expressions = self._build_expressions()
+        return self._expressions
+
+    def _build_expressions(self) -> dict[str, ca.SX]:
+        c, n = self.config, self.config.horizon
         p = ca.SX.sym("p", self.layout.size)
         P = {name: self.layout.symbol(p, name) for name in self.layout.blocks}
         xs = [ca.SX.sym(f"x{k}", NXA) for k in range(n + 1)]
@@ -233,17 +303,14 @@ class UdmcOcp:
             w += [xs[k], us[k]]
         w.append(xs[n])
         g: list[ca.SX] = []
-        self._g_eq: list[bool] = []
         cost = 0
         totals = [0] * len(self.terms)
         for k in range(n):
             # Stage k: the dynamics gap (the carried input included), then the input rate.
             nxt = ca.vertcat(step_casadi(xs[k][:NX], us[k], self.vehicle, self.dt), us[k])
             g.append(xs[k + 1] - nxt)
-            self._g_eq += [True] * NXA
             du = us[k] - xs[k][NX:]
             g.append(du)
-            self._g_eq += [False] * NU
             stage = make_stage(k, n, xs[k + 1][:NX], us[k], du, P, c, self.vehicle, self.rules)
             values = [term.build(stage) for term in self.terms]
             for i, v in enumerate(values):
@@ -253,20 +320,12 @@ class UdmcOcp:
                 if not term.is_field:
                     cost += v
             cost += sum(v for term, v in zip(self.terms, values, strict=True) if term.is_field)
-        self.nw = (n + 1) * NXA + n * NU
-        wv, gv = ca.vertcat(*w), ca.vertcat(*g)
-        self.ng = gv.shape[0]
-        nlp = {"x": wv, "p": p, "f": cost, "g": gv}
-        self._nlp = nlp
-        self._solver = ca.nlpsol("udmc", c.solver, nlp, self._solver_options())
-        self._retry = None
-        if c.solver == "fatrop" and c.ipopt_retry:
-            # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
-            retry_opts = self._solver_options(replace(c, solver="ipopt"))
-            retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
-            self._retry = ca.nlpsol("udmc_retry", "ipopt", nlp, retry_opts)
-        self._terms = ca.Function("terms", [wv, p], [ca.vertcat(*totals)])
-        # Index helpers into the stage-ordered decision vector.
+        self._term_totals = ca.vertcat(*totals)
+        return {"x": ca.vertcat(*w), "p": p, "f": cost, "g": ca.vertcat(*g)}
+
+    def _index_helpers(self) -> None:
+        """Indices into the stage-ordered decision vector, and the constraint bounds."""
+        c, n = self.config, self.config.horizon
         stride = NXA + NU
         self._ix = np.array([[k * stride + i for i in range(NX)] for k in range(n + 1)])
         self._ia = np.array([[k * stride + NX + i for i in range(NU)] for k in range(n + 1)])

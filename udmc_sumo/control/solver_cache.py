@@ -1,0 +1,131 @@
+"""The OCP's solvers compiled to C once per configuration and kept on disk.
+
+CasADi generates the C code of the NLP's functions and their derivatives (``jit``), a C compiler
+builds it, and the solvers are serialized with the binary embedded (``jit_serialize="embed"``), so
+a later process loads them in a tenth of a second instead of building the NLP and compiling it
+again. The compiled functions evaluate the same expression graph in the same order as CasADi's
+interpreter (no fused multiply-add: ``-ffp-contract=off``), so a compiled solve gives the
+interpreted one's numbers.
+
+The key hashes everything that determines the NLP and its solvers: the OCP, vehicle and rules
+configurations, the control period, CasADi's version and the source of the modules the NLP is
+built from (``control/`` and ``vehicle.py``), so an edited cost term never meets a stale build.
+The cache lives in ``$UDMC_SUMO_CACHE/solvers`` (default ``~/.cache/udmc-sumo/solvers``), one
+folder per key, written under a temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+CODEGEN_MODES = ("off", "cached", "build")
+"""``off``: the interpreted build; ``cached``: the compiled build when the cache holds it, else
+the interpreted one; ``build``: compile what the cache lacks (tens of seconds, once)."""
+COMPILERS = ("gcc", "cc", "clang")
+"""C compilers tried, in this order."""
+COMPILER_FLAGS = ("-O1", "-ffp-contract=off")
+"""At -O1 the ``ml_acc`` NLPs solved in a fifth of the interpreted time, after about 30 s of
+compiling per solver (higher levels not measured)."""
+_FILES = ("solver", "retry", "terms")
+_SOURCE_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class SolverSet:
+    """The functions an OCP solves and evaluates with."""
+
+    solver: ca.Function
+    retry: ca.Function | None
+    """IPOPT after a failed fatrop solve (``None``: no retry)."""
+    terms: ca.Function
+    """Each cost term summed over the horizon, of ``(w, p)``."""
+    compiled: bool
+
+
+def cache_dir() -> Path:
+    """``$UDMC_SUMO_CACHE/solvers``, else ``~/.cache/udmc-sumo/solvers``."""
+    root = os.environ.get("UDMC_SUMO_CACHE")
+    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
+    return base / "solvers"
+
+
+@cache
+def _source_digest() -> bytes:
+    """Hash of the source the NLP is built from (read once per process)."""
+    h = hashlib.sha256()
+    files = [*sorted((_SOURCE_ROOT / "control").rglob("*.py")), _SOURCE_ROOT / "vehicle.py"]
+    for f in files:
+        h.update(str(f.relative_to(_SOURCE_ROOT)).encode() + b"\0" + f.read_bytes())
+    return h.digest()
+
+
+def cache_key(identity: Iterable[str]) -> str:
+    """Key of the NLP described by ``identity`` (the reprs of its configurations)."""
+    h = hashlib.sha256()
+    for part in (*identity, ca.__version__, _source_digest().hex(), " ".join(COMPILER_FLAGS)):
+        data = part.encode()
+        h.update(len(data).to_bytes(8, "little"))
+        h.update(data)
+    return h.hexdigest()[:20]
+
+
+@cache
+def find_compiler() -> str | None:
+    """The first C compiler of ``COMPILERS`` on the PATH, or ``None``."""
+    return next((c for c in COMPILERS if shutil.which(c)), None)
+
+
+def jit_options(compiler: str, directory: Path) -> dict[str, Any]:
+    """Function options that compile with ``compiler`` in ``directory`` and embed the binary."""
+    # The caller removes ``directory``; CasADi's own clean-up would run after that and warn.
+    return {"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_cleanup": False,
+            "jit_options": {"compiler": compiler, "flags": list(COMPILER_FLAGS),
+                            "directory": str(directory), "cleanup": False, "verbose": False}}
+
+
+def load(key: str, root: Path | None = None) -> SolverSet | None:
+    """The compiled solvers of ``key``, or ``None`` when the cache lacks (or cannot read) them."""
+    folder = (root or cache_dir()) / key
+    if not (folder / "solver.casadi").is_file():
+        return None
+    try:
+        funcs = {name: ca.Function.load(str(folder / f"{name}.casadi"))
+                 for name in _FILES if (folder / f"{name}.casadi").is_file()}
+    except RuntimeError as exc:  # truncated or from another build of CasADi
+        log.warning("solver cache %s unreadable (%s): building anew", folder, exc)
+        return None
+    if "terms" not in funcs:
+        return None
+    log.debug("solver cache hit: %s", folder)
+    return SolverSet(funcs["solver"], funcs.get("retry"), funcs["terms"], compiled=True)
+
+
+def save(key: str, solvers: SolverSet, root: Path | None = None) -> None:
+    """Store compiled ``solvers`` under ``key``; a concurrent writer of the same key wins."""
+    base = root or cache_dir()
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=base))
+    try:
+        for name in _FILES:
+            f = getattr(solvers, name)
+            if f is not None:
+                f.save(str(tmp / f"{name}.casadi"))
+        try:
+            tmp.rename(base / key)
+        except OSError:  # another process stored the same build first
+            log.debug("solver cache %s written meanwhile by another process", base / key)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
