@@ -1,19 +1,21 @@
 """A whole episode's wall time: real-time factor, start-up and where the closed loop spends it.
 
-    PYTHONPATH=. python scripts/bench_episode.py [SCENARIO ...] [--driver SPEC ...] [--json FILE]
+    python scripts/bench_episode.py [SCENARIO ...] [--driver SPEC ...] [--json FILE]
 
 Runs each scenario (default ``ml_acc``) in-process with each driver (default ``udmc``, then the
-baselines ``udmc:solver=ipopt`` and ``sumo`` in the same run), one after another (2-core
-machine). The loop's calls are wrapped with timers: SUMO stepping (``SumoSession.step``), the
-observation (``Observer.observe``), ``Driver.step`` (for UDMC split further into its
-preparation, solve and the rest, from ``SolverStats``), the metrics (``collect_facts`` and
-``EpisodeMetrics.record``) and the ego's move; ``other`` is what is left of the loop (the step
-log's rows, the progress checks). Prints, per run: steps, simulated time, the loop's and the
-whole episode's real-time factor (simulated time over wall time), ``startup_s`` (from
-``run_episode``'s start to the first control step, the episode's own summary field), and each
-part's milliseconds per step and share of the loop. The imports of a fresh interpreter are timed
-once in a subprocess. A driver spec is ``NAME[:key=value,...]`` (values as Python literals or
-strings, e.g. ``udmc:preset=paper``).
+baselines ``udmc:codegen=off`` (the same OCP interpreted) and ``sumo`` in the same run), one
+after another (2-core machine). A UDMC driver's compiled OCP is built into the solver cache
+first when missing, so that start-up is measured with warm caches. The loop's calls are
+wrapped with timers: SUMO stepping (``SumoSession.step``), the observation
+(``Observer.observe``), ``Driver.step`` (for UDMC split further into its preparation, solve and
+the rest, from ``SolverStats``), the metrics (``collect_facts`` and ``EpisodeMetrics.record``)
+and the ego's move; ``other`` is what is left of the loop (the step log's rows, the progress
+checks). Prints, per run: steps, simulated time, the loop's and the whole episode's real-time
+factor (simulated time over wall time), ``startup_s`` (from ``run_episode``'s start to the first
+control step, the episode's own summary field), and each part's milliseconds per step and share
+of the loop. The imports of a fresh interpreter are timed once in a subprocess. A driver spec is
+``NAME[:key=value,...]`` (values as Python literals or strings, e.g. ``udmc:preset=paper``;
+``codegen`` sets ``OcpConfig.codegen``).
 """
 
 from __future__ import annotations
@@ -27,11 +29,14 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed one
 
+from udmc_sumo.control.ocp import UdmcOcp
+from udmc_sumo.control.udmc import UdmcConfig
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments import episode
 from udmc_sumo.metrics.episode_metrics import EpisodeMetrics
@@ -39,8 +44,11 @@ from udmc_sumo.scenario import load_scenario
 from udmc_sumo.sim.ego import Ego
 from udmc_sumo.sim.observe import Observer
 from udmc_sumo.sim.session import SumoSession
+from udmc_sumo.vehicle import VehicleParams
 
 ROOT = Path(__file__).resolve().parents[1]
+DT = 0.05
+"""The control period ``run_episode`` uses by default [s]."""
 PARTS = ("sumo", "observe", "driver", "metrics", "ego")
 DRIVER_PARTS = ("prep", "solve", "driver_rest")
 IMPORTS = ("udmc_sumo.experiments.episode", "udmc_sumo.drivers", "udmc_sumo.control.udmc",
@@ -124,9 +132,25 @@ def parse_driver(spec: str) -> tuple[str, dict[str, Any]]:
     return name, options
 
 
+def warm_solver_cache(driver: Any) -> bool | None:
+    """Compile and cache a UDMC driver's OCP unless the cache has it (start-up is measured with
+    warm caches); whether it is compiled (``None``: not an OCP driver)."""
+    config = getattr(driver, "config", None)
+    if not isinstance(config, UdmcConfig):
+        return None
+    if config.ocp.codegen == "off":
+        return False
+    ocp = UdmcOcp(replace(config.ocp, codegen="build"), VehicleParams(), config.rules, DT)
+    return ocp.compiled
+
+
 def run_one(scenario: str, spec: str, max_time: float | None) -> dict[str, Any]:
     name, options = parse_driver(spec)
+    codegen = options.pop("codegen", None)  # not a driver option: set on its OcpConfig
     driver = make_driver(name, **options)
+    if codegen is not None:
+        driver.config = replace(driver.config, ocp=replace(driver.config.ocp, codegen=codegen))
+    compiled = warm_solver_cache(driver)
     timers, loop_wall = LoopTimers(), []
     with instrumented(timers, loop_wall):
         result = episode.run_episode(load_scenario(scenario), driver, max_time=max_time)
@@ -139,7 +163,8 @@ def run_one(scenario: str, spec: str, max_time: float | None) -> dict[str, Any]:
         ms["solve"] = float(steps["solver_solve_ms"].mean())
         ms["driver_rest"] = ms["driver"] - ms["prep"] - ms["solve"]
     ms["other"] = 1e3 * loop_s / n - sum(ms[p] for p in PARTS)
-    return {"scenario": scenario, "driver": spec, "end_reason": s["end_reason"],
+    return {"scenario": scenario, "driver": spec, "compiled": compiled,
+            "end_reason": s["end_reason"],
             "steps": len(steps), "sim_time_s": s["sim_time_s"], "wall_time_s": s["wall_time_s"],
             "startup_s": s["startup_s"], "loop_s": round(loop_s, 3),
             "rtf_loop": s["sim_time_s"] / loop_s, "rtf_episode": s["sim_time_s"] / s["wall_time_s"],
@@ -161,7 +186,9 @@ def report(r: dict[str, Any]) -> str:
     loop_ms = 1e3 * r["loop_s"] / max(r["steps"], 1)
     parts = [p for p in (*PARTS, *DRIVER_PARTS, "other") if p in ms]
     split = ", ".join(f"{p} {ms[p]:.2f} ({100 * ms[p] / loop_ms:.0f} %)" for p in parts)
-    return (f"{r['scenario']:<10} {r['driver']:<18} {r['end_reason']:>10} {r['steps']:>5} steps "
+    build = {True: "compiled", False: "interpreted", None: ""}[r["compiled"]]
+    return (f"{r['scenario']:<10} {r['driver']:<18} {build:<11} {r['end_reason']:>10} "
+            f"{r['steps']:>5} steps "
             f"{r['sim_time_s']:6.2f} s sim | loop {r['loop_s']:6.2f} s = {r['rtf_loop']:5.1f}x "
             f"real time, episode {r['wall_time_s']:6.2f} s = {r['rtf_episode']:5.1f}x, "
             f"startup {r['startup_s']:.2f} s\n    ms/step: {loop_ms:.2f} = {split}")
@@ -171,11 +198,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", default=["ml_acc"])
     ap.add_argument("--driver", action="append", default=None, metavar="SPEC",
-                    help="driver spec (repeatable); default: udmc, udmc:solver=ipopt, sumo")
+                    help="driver spec (repeatable); default: udmc, udmc:codegen=off, sumo")
     ap.add_argument("--max-time", type=float, default=None, metavar="S")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     args = ap.parse_args()
-    drivers = args.driver or ["udmc", "udmc:solver=ipopt", "sumo"]
+    drivers = args.driver or ["udmc", "udmc:codegen=off", "sumo"]
     imports = import_seconds()
     print(f"imports in a fresh interpreter: {imports:.2f} s ({', '.join(IMPORTS)})")
     runs = []

@@ -99,3 +99,21 @@ def test_an_unreadable_cache_entry_is_rebuilt(cache: Path,
 def test_codegen_mode_is_checked() -> None:
     with pytest.raises(ValueError, match="codegen"):
         OcpConfig(codegen="always")
+
+
+@pytest.mark.slow  # compiles C code
+@pytest.mark.skipif(solver_cache.find_compiler() is None, reason="no C compiler")
+def test_the_retry_is_read_on_first_use_and_rebuilt_when_unreadable(
+        cache: Path, caplog: pytest.LogCaptureFixture) -> None:
+    config = replace(SMALL, ipopt_retry=True)
+    _ocp(config, codegen="build")
+    loaded = _ocp(config, codegen="cached")
+    retry = loaded._retry
+    assert isinstance(retry, solver_cache.LazyFunction)
+    assert retry._function is None  # not read at start-up
+    retry.path.write_bytes(b"truncated")
+    with caplog.at_level(logging.WARNING):
+        function = retry.function()
+    assert "unreadable" in caplog.text
+    assert function.name() == "udmc_retry"
+    assert _solve(loaded).success

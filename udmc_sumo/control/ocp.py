@@ -239,7 +239,9 @@ class UdmcOcp:
         self._index_helpers()
         self._expressions: dict[str, ca.SX] | None = None
         key = solver_cache.cache_key(self._identity())
-        cached = solver_cache.load(key) if c.codegen != "off" else None
+        cached = None
+        if c.codegen != "off":
+            cached = solver_cache.load(key, retry_fallback=lambda: self._retry_solver({}))
         if cached is None:
             cached = self._build_solvers(key)
         self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
@@ -275,14 +277,15 @@ class UdmcOcp:
     def _symbolic_solvers(self, jit: dict[str, Any]) -> solver_cache.SolverSet:
         c, nlp = self.config, self._nlp
         solver = ca.nlpsol("udmc", c.solver, nlp, {**self._solver_options(), **jit})
-        retry = None
-        if c.solver == "fatrop" and c.ipopt_retry:
-            # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
-            retry_opts = self._solver_options(replace(c, solver="ipopt"))
-            retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
-            retry = ca.nlpsol("udmc_retry", "ipopt", nlp, {**retry_opts, **jit})
+        retry = self._retry_solver(jit) if c.solver == "fatrop" and c.ipopt_retry else None
         terms = ca.Function("terms", [nlp["x"], nlp["p"]], [self._term_totals], jit)
         return solver_cache.SolverSet(solver, retry, terms, compiled=bool(jit))
+
+    def _retry_solver(self, jit: dict[str, Any]) -> ca.Function:
+        # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
+        retry_opts = self._solver_options(replace(self.config, solver="ipopt"))
+        retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
+        return ca.nlpsol("udmc_retry", "ipopt", self._nlp, {**retry_opts, **jit})
 
     @property
     def _nlp(self) -> dict[str, ca.SX]:

@@ -21,7 +21,7 @@ import logging
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -43,12 +43,37 @@ _FILES = ("solver", "retry", "terms")
 _SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
 
+class LazyFunction:
+    """A serialized Function read on its first call: the IPOPT retry is needed in a few
+    episodes only, and reading it is a third of a cached start-up. Unreadable, it is replaced
+    by ``fallback()`` (logged)."""
+
+    def __init__(self, path: Path, fallback: Callable[[], ca.Function]) -> None:
+        self.path, self._fallback = path, fallback
+        self._function: ca.Function | None = None
+
+    def function(self) -> ca.Function:
+        if self._function is None:
+            try:
+                self._function = ca.Function.load(str(self.path))
+            except RuntimeError as exc:
+                log.warning("solver cache %s unreadable (%s): building it anew", self.path, exc)
+                self._function = self._fallback()
+        return self._function
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.function()(*args, **kwargs)
+
+    def stats(self) -> dict[str, Any]:
+        return self.function().stats()
+
+
 @dataclass(frozen=True)
 class SolverSet:
     """The functions an OCP solves and evaluates with."""
 
     solver: ca.Function
-    retry: ca.Function | None
+    retry: ca.Function | LazyFunction | None
     """IPOPT after a failed fatrop solve (``None``: no retry)."""
     terms: ca.Function
     """Each cost term summed over the horizon, of ``(w, p)``."""
@@ -96,21 +121,23 @@ def jit_options(compiler: str, directory: Path) -> dict[str, Any]:
                             "directory": str(directory), "cleanup": False, "verbose": False}}
 
 
-def load(key: str, root: Path | None = None) -> SolverSet | None:
-    """The compiled solvers of ``key``, or ``None`` when the cache lacks (or cannot read) them."""
+def load(key: str, retry_fallback: Callable[[], ca.Function],
+         root: Path | None = None) -> SolverSet | None:
+    """The compiled solvers of ``key``, or ``None`` when the cache lacks (or cannot read) them;
+    the retry is read when first used (``retry_fallback`` builds it if it cannot be)."""
     folder = (root or cache_dir()) / key
-    if not (folder / "solver.casadi").is_file():
+    if not all((folder / f"{name}.casadi").is_file() for name in ("solver", "terms")):
         return None
     try:
-        funcs = {name: ca.Function.load(str(folder / f"{name}.casadi"))
-                 for name in _FILES if (folder / f"{name}.casadi").is_file()}
+        solver = ca.Function.load(str(folder / "solver.casadi"))
+        terms = ca.Function.load(str(folder / "terms.casadi"))
     except RuntimeError as exc:  # truncated or from another build of CasADi
         log.warning("solver cache %s unreadable (%s): building anew", folder, exc)
         return None
-    if "terms" not in funcs:
-        return None
+    retry_file = folder / "retry.casadi"
+    retry = LazyFunction(retry_file, retry_fallback) if retry_file.is_file() else None
     log.debug("solver cache hit: %s", folder)
-    return SolverSet(funcs["solver"], funcs.get("retry"), funcs["terms"], compiled=True)
+    return SolverSet(solver, retry, terms, compiled=True)
 
 
 def save(key: str, solvers: SolverSet, root: Path | None = None) -> None:
