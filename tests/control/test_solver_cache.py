@@ -4,6 +4,7 @@ logged fallback without a compiler, an unreadable cache rebuilt."""
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -117,3 +118,13 @@ def test_the_retry_is_read_on_first_use_and_rebuilt_when_unreadable(
     assert "unreadable" in caplog.text
     assert function.name() == "udmc_retry"
     assert _solve(loaded).success
+
+
+def test_only_the_newest_builds_are_kept(tmp_path: Path) -> None:
+    for i in range(solver_cache.KEEP_BUILDS + 3):
+        d = tmp_path / f"key{i:02d}"
+        d.mkdir()
+        os.utime(d, (1000 + i, 1000 + i))
+    solver_cache._evict(tmp_path, solver_cache.KEEP_BUILDS)
+    kept = sorted(d.name for d in tmp_path.iterdir())
+    assert kept == [f"key{i:02d}" for i in range(3, solver_cache.KEEP_BUILDS + 3)]

@@ -39,6 +39,8 @@ COMPILERS = ("gcc", "cc", "clang")
 COMPILER_FLAGS = ("-O1", "-ffp-contract=off")
 """At -O1 the ``ml_acc`` NLPs solved in a fifth of the interpreted time, after about 30 s of
 compiling per solver (higher levels not measured)."""
+KEEP_BUILDS = 16
+"""Compiled builds kept in the cache (about 30 MB each with the retry), the newest."""
 _FILES = ("solver", "retry", "terms")
 _SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
@@ -156,3 +158,15 @@ def save(key: str, solvers: SolverSet, root: Path | None = None) -> None:
             log.debug("solver cache %s written meanwhile by another process", base / key)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    _evict(base, keep=KEEP_BUILDS)
+
+
+def _evict(base: Path, keep: int) -> None:
+    """Remove all but the ``keep`` newest builds (each edit of ``control/`` makes a new one).
+
+    A process still using an evicted build has it in memory; only its not yet read retry is
+    then rebuilt interpreted (``LazyFunction``)."""
+    builds = sorted((d for d in base.iterdir() if d.is_dir() and not d.name.startswith(".")),
+                    key=lambda d: d.stat().st_mtime, reverse=True)
+    for old in builds[keep:]:
+        shutil.rmtree(old, ignore_errors=True)

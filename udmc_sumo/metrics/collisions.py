@@ -49,7 +49,7 @@ class CollisionMonitor:
                                  np.array([a.length for a in agents]),
                                  np.array([a.width for a in agents]))
             hit = overlaps(ego_corners, corners)
-            gap = distances(ego_corners, corners)
+            gap = distances(ego_corners, corners, hit)
             for a, h, g in zip(agents, hit, gap, strict=True):
                 key = "clearance_vehicle_m" if a.kind is AgentKind.VEHICLE else \
                     "clearance_person_m"

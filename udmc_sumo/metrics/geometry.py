@@ -95,9 +95,9 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
     return np.linalg.norm(p - q, axis=-1)
 
 
-def distances(a: np.ndarray, others: np.ndarray) -> np.ndarray:
+def distances(a: np.ndarray, others: np.ndarray, hit: np.ndarray | None = None) -> np.ndarray:
     """Clearance between rectangle ``a`` (4, 2) and each of ``others`` (n, 4, 2) [m]; 0 where
-    they overlap.
+    they overlap (``hit``: ``overlaps(a, others)`` when the caller has it already).
 
     Two disjoint convex polygons are closest at a vertex of one and an edge of the other, so the
     minimum over vertex-edge pairs both ways is exact.
@@ -114,4 +114,4 @@ def distances(a: np.ndarray, others: np.ndarray) -> np.ndarray:
     d2 = _point_segment_distance(others[:, :, None, :], a[None, None, :, :],
                                  a_next[None, None, :, :])
     d = np.minimum(d1.min(axis=(1, 2)), d2.min(axis=(1, 2)))
-    return np.where(overlaps(a, others), 0.0, d)
+    return np.where(overlaps(a, others) if hit is None else hit, 0.0, d)
