@@ -49,8 +49,13 @@ class PredictedAgents:
 def nearest(agents: Iterable[Agent], ego: np.ndarray, radius: float, slots: int
             ) -> tuple[Agent, ...]:
     """Up to ``slots`` agents within ``radius`` [m] of the ego, nearest first."""
-    d = [(math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]), a) for a in agents]
-    return tuple(a for dist, a in sorted(d, key=lambda t: t[0]) if dist <= radius)[:slots]
+    agents = tuple(agents)
+    if not agents:
+        return ()
+    xy = np.array([a.pose[:2] for a in agents]) - np.asarray(ego[:2])
+    dist = np.hypot(xy[:, 0], xy[:, 1])
+    order = np.argsort(dist, kind="stable")  # ties keep the observation's order
+    return tuple(agents[i] for i in order[:slots] if dist[i] <= radius)
 
 
 def predict_agents(vehicles: tuple[Agent, ...], persons: tuple[Agent, ...],
@@ -95,11 +100,15 @@ def fill_agent_slots(values: dict[str, np.ndarray], agents: PredictedAgents,
     """
     pred = agents.vehicle_prediction
     if pred is not None:
-        for i, a in enumerate(agents.vehicles):
-            values["veh"][i] = pred.mean[i].ravel()
-            infl = float(np.max(pred.std[i, :, :2])) if uncertainty_aware else 0.0
-            values["veh_shape"][i] = (1.0, potentials.r_a * a.length / REF_VEHICLE_LENGTH,
-                                      potentials.r_b * a.width / REF_VEHICLE_WIDTH, infl)
+        m = len(agents.vehicles)
+        values["veh"][:m] = pred.mean.reshape(m, -1)
+        shape = values["veh_shape"][:m]
+        shape[:, 0] = 1.0
+        shape[:, 1] = potentials.r_a * np.array([a.length for a in agents.vehicles]) \
+            / REF_VEHICLE_LENGTH
+        shape[:, 2] = potentials.r_b * np.array([a.width for a in agents.vehicles]) \
+            / REF_VEHICLE_WIDTH
+        shape[:, 3] = pred.std[:, :, :2].max(axis=(1, 2)) if uncertainty_aware else 0.0
         lead = leader(agents.vehicles)
         if lead is not None:
             m, car = pred.mean[lead], agents.vehicles[lead]
@@ -107,7 +116,8 @@ def fill_agent_slots(values: dict[str, np.ndarray], agents: PredictedAgents,
             values["lead_info"] = np.array([1.0, *car.velocity])
     pred = agents.person_prediction
     if pred is not None:
-        for i, _ in enumerate(agents.persons):
-            values["ped"][i] = pred.mean[i, :, :2].ravel()
-            infl = float(np.max(pred.std[i, :, :2])) if uncertainty_aware else 0.0
-            values["ped_shape"][i] = (1.0, infl)
+        m = len(agents.persons)
+        values["ped"][:m] = pred.mean[:, :, :2].reshape(m, -1)
+        values["ped_shape"][:m, 0] = 1.0
+        values["ped_shape"][:m, 1] = pred.std[:, :, :2].max(axis=(1, 2)) if uncertainty_aware \
+            else 0.0
