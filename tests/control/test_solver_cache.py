@@ -55,13 +55,18 @@ def test_key_names_the_nlp_not_how_it_is_built() -> None:
 
 @pytest.mark.slow  # compiles C code
 @pytest.mark.skipif(solver_cache.find_compiler() is None, reason="no C compiler")
-def test_compiled_build_is_cached_and_solves_as_the_interpreted_one(cache: Path) -> None:
+def test_compiled_build_is_cached_and_solves_as_the_interpreted_one(
+        cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
     interpreted = _ocp(codegen="off")
     assert not interpreted.compiled
     assert not _ocp(codegen="cached").compiled  # nothing cached yet: interpreted
     built = _ocp(codegen="build")
     assert built.compiled
     assert len(list(cache.iterdir())) == 1
+    assert not list(cwd.iterdir())  # CasADi's generated sources stayed in the build folder
     loaded = _ocp(codegen="cached")
     assert loaded.compiled
     want = _solve(interpreted)

@@ -13,6 +13,7 @@ configuration and each control step only fills one parameter vector. The cost is
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import tempfile
 import time
@@ -263,8 +264,10 @@ class UdmcOcp:
             with tempfile.TemporaryDirectory(prefix="udmc-jit-") as tmp:
                 try:
                     t0 = time.perf_counter()
-                    solvers = self._symbolic_solvers(solver_cache.jit_options(compiler,
-                                                                              Path(tmp)))
+                    # CasADi writes some of its generated sources to the working directory.
+                    with contextlib.chdir(tmp):
+                        solvers = self._symbolic_solvers(solver_cache.jit_options(compiler,
+                                                                                  Path(tmp)))
                     solver_cache.save(key, solvers)
                     log.info("OCP compiled with %s in %.0f s and cached (%s)", compiler,
                              time.perf_counter() - t0, key)
