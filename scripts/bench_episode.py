@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import math
 import os
 import subprocess
 import sys
@@ -138,7 +139,7 @@ def warm_solver_cache(driver: Any) -> bool | None:
     config = getattr(driver, "config", None)
     if not isinstance(config, UdmcConfig):
         return None
-    if config.ocp.codegen == "off":
+    if getattr(config.ocp, "codegen", "off") == "off":  # "off", or a checkout from before it
         return False
     ocp = UdmcOcp(replace(config.ocp, codegen="build"), VehicleParams(), config.rules, DT)
     return ocp.compiled
@@ -166,7 +167,7 @@ def run_one(scenario: str, spec: str, max_time: float | None) -> dict[str, Any]:
     return {"scenario": scenario, "driver": spec, "compiled": compiled,
             "end_reason": s["end_reason"],
             "steps": len(steps), "sim_time_s": s["sim_time_s"], "wall_time_s": s["wall_time_s"],
-            "startup_s": s["startup_s"], "loop_s": round(loop_s, 3),
+            "startup_s": s.get("startup_s"), "loop_s": round(loop_s, 3),
             "rtf_loop": s["sim_time_s"] / loop_s, "rtf_episode": s["sim_time_s"] / s["wall_time_s"],
             "ms_per_step": ms}
 
@@ -187,11 +188,12 @@ def report(r: dict[str, Any]) -> str:
     parts = [p for p in (*PARTS, *DRIVER_PARTS, "other") if p in ms]
     split = ", ".join(f"{p} {ms[p]:.2f} ({100 * ms[p] / loop_ms:.0f} %)" for p in parts)
     build = {True: "compiled", False: "interpreted", None: ""}[r["compiled"]]
+    startup = "n/a" if r["startup_s"] is None else f"{r['startup_s']:.2f} s"
     return (f"{r['scenario']:<10} {r['driver']:<18} {build:<11} {r['end_reason']:>10} "
             f"{r['steps']:>5} steps "
             f"{r['sim_time_s']:6.2f} s sim | loop {r['loop_s']:6.2f} s = {r['rtf_loop']:5.1f}x "
             f"real time, episode {r['wall_time_s']:6.2f} s = {r['rtf_episode']:5.1f}x, "
-            f"startup {r['startup_s']:.2f} s\n    ms/step: {loop_ms:.2f} = {split}")
+            f"startup {startup}\n    ms/step: {loop_ms:.2f} = {split}")
 
 
 def main() -> int:
@@ -213,7 +215,8 @@ def main() -> int:
     first = runs[0]
     print(f"targets ({first['driver']} on {first['scenario']}): loop >= 30x real time "
           + ("met" if first["rtf_loop"] >= 30 else "NOT met")
-          + ", start-up <= 1 s " + ("met" if first["startup_s"] <= 1.0 else "NOT met"))
+          + ", start-up <= 1 s " + ("met" if (first["startup_s"] or math.inf) <= 1.0
+                                     else "NOT met"))
     if args.json is not None:
         args.json.write_text(json.dumps({"imports_s": imports, "runs": runs}, indent=2) + "\n")
     return 0
