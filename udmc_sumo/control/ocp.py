@@ -13,12 +13,9 @@ configuration and each control step only fills one parameter vector. The cost is
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -244,7 +241,7 @@ class UdmcOcp:
         if c.codegen != "off":
             cached = solver_cache.load(key, retry_fallback=lambda: self._retry_solver({}))
         if cached is None:
-            cached = self._build_solvers(key)
+            cached = solver_cache.build(key, self._symbolic_solvers, c.codegen == "build")
         self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
         self.compiled = cached.compiled
 
@@ -252,30 +249,6 @@ class UdmcOcp:
         """What determines the NLP and its solvers (the cache key's parts)."""
         return (repr(replace(self.config, codegen="off")), repr(self.vehicle), repr(self.rules),
                 repr(self.dt))
-
-    def _build_solvers(self, key: str) -> solver_cache.SolverSet:
-        """The NLP from its expressions; compiled and cached in ``build`` mode."""
-        c = self.config
-        compiler = solver_cache.find_compiler() if c.codegen == "build" else None
-        if c.codegen == "build" and compiler is None:
-            log.warning("no C compiler (%s) found: the OCP's functions stay interpreted",
-                        ", ".join(solver_cache.COMPILERS))
-        if compiler is not None:
-            with tempfile.TemporaryDirectory(prefix="udmc-jit-") as tmp:
-                try:
-                    t0 = time.perf_counter()
-                    # CasADi writes some of its generated sources to the working directory.
-                    with contextlib.chdir(tmp):
-                        solvers = self._symbolic_solvers(solver_cache.jit_options(compiler,
-                                                                                  Path(tmp)))
-                    solver_cache.save(key, solvers)
-                    log.info("OCP compiled with %s in %.0f s and cached (%s)", compiler,
-                             time.perf_counter() - t0, key)
-                    return solvers
-                except RuntimeError as exc:  # the compiler failed: the interpreter still works
-                    log.warning("compiling the OCP failed (%s): its functions stay interpreted",
-                                exc)
-        return self._symbolic_solvers({})
 
     def _symbolic_solvers(self, jit: dict[str, Any]) -> solver_cache.SolverSet:
         c, nlp = self.config, self._nlp

@@ -16,11 +16,13 @@ folder per key, written under a temporary name and renamed.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cache
@@ -121,6 +123,30 @@ def jit_options(compiler: str, directory: Path) -> dict[str, Any]:
     return {"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_cleanup": False,
             "jit_options": {"compiler": compiler, "flags": list(COMPILER_FLAGS),
                             "directory": str(directory), "cleanup": False, "verbose": False}}
+
+
+def build(key: str, make: Callable[[dict[str, Any]], SolverSet], with_compiler: bool
+          ) -> SolverSet:
+    """``make(jit_options)`` compiled and saved under ``key`` when ``with_compiler``, else (or
+    when no C compiler is found, or compiling fails: logged) ``make({})``, interpreted."""
+    compiler = find_compiler() if with_compiler else None
+    if with_compiler and compiler is None:
+        log.warning("no C compiler (%s) found: the OCP's functions stay interpreted",
+                    ", ".join(COMPILERS))
+    if compiler is not None:
+        with tempfile.TemporaryDirectory(prefix="udmc-jit-") as tmp:
+            try:
+                t0 = time.perf_counter()
+                # CasADi writes some of its generated sources to the working directory.
+                with contextlib.chdir(tmp):
+                    solvers = make(jit_options(compiler, Path(tmp)))
+                save(key, solvers)
+                log.info("OCP compiled with %s in %.0f s and cached (%s)", compiler,
+                         time.perf_counter() - t0, key)
+                return solvers
+            except RuntimeError as exc:  # the compiler failed: the interpreter still works
+                log.warning("compiling the OCP failed (%s): its functions stay interpreted", exc)
+    return make({})
 
 
 def load(key: str, retry_fallback: Callable[[], ca.Function],
