@@ -30,21 +30,16 @@ def horizon_lane_lines(path: ReferencePath, network: RoadNetwork, s_steps: np.nd
     few = lane_lines(path, network, s_steps[idx_arr], slots=slots)
     if len(idx_arr) == n:
         return few
-    offset = np.empty((n, few.offset.shape[1]))
-    pick = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        j = int(np.searchsorted(idx_arr, k))
-        if idx_arr[j] == k:
-            offset[k], pick[k] = few.offset[j], j
-            continue
-        # Samples on both sides, on this lane (a lane's run begins and ends with a sample).
-        a, b = j - 1, j
-        w = (k - idx_arr[a]) / (idx_arr[b] - idx_arr[a])
-        pick[k] = a if w < 0.5 else b
-        if np.array_equal(few.kind[a], few.kind[b]) and few.virtual[a] == few.virtual[b]:
-            offset[k] = (1 - w) * few.offset[a] + w * few.offset[b]
-        else:
-            offset[k] = few.offset[pick[k]]
+    k = np.arange(n)
+    j = np.searchsorted(idx_arr, k)  # the first and last point are samples: j is in range
+    exact = idx_arr[j] == k
+    # Elsewhere: samples on both sides, on this lane (a lane's run begins and ends with one).
+    a = np.where(exact, j, j - 1)
+    w = np.where(exact, 0.0, (k - idx_arr[a]) / np.where(exact, 1, idx_arr[j] - idx_arr[a]))
+    pick = np.where(exact, j, np.where(w < 0.5, a, j))
+    same = np.all(few.kind[a] == few.kind[j], axis=1) & (few.virtual[a] == few.virtual[j])
+    blend = (1 - w)[:, None] * few.offset[a] + w[:, None] * few.offset[j]
+    offset = np.where((same & ~exact)[:, None], blend, few.offset[pick])
     return LaneLines(offset=offset, kind=few.kind[pick], lane_width=few.lane_width[pick],
                      own_left=few.own_left[pick], own_right=few.own_right[pick],
                      virtual=few.virtual[pick], turn=few.turn[pick])
