@@ -135,14 +135,16 @@ class RuleMonitor:
         centre = np.array([x, y])
         matches = [m for m in self.network.locate(centre, vclass=None, max_dist=_LANE_SEARCH)
                    if m.lane.is_vehicle_lane and m.inside]
-        same = sorted((m for m in matches if _heading_error(m, yaw) <= 0.5 * math.pi),
-                      key=lambda m: (m.distance + 2.0 * _heading_error(m, yaw), m.lane.id))
+        errors = [_heading_error(m, yaw) for m in matches]  # once per match: a lane lookup each
+        same = [m for _, _, m in sorted(
+            ((m.distance + 2.0 * e, m.lane.id, m) for m, e in zip(matches, errors, strict=True)
+             if e <= 0.5 * math.pi), key=lambda t: (t[0], t[1]))]
         self._update_home(centre, same)
 
         # off the drivable area / against the traffic
         off_road = not matches and self.network.junction_at(centre) is None
-        opposite = [m for m in matches if not m.lane.is_internal
-                    and math.cos(_heading_error(m, yaw)) < self._wrong_way_cos]
+        opposite = [m for m, e in zip(matches, errors, strict=True) if not m.lane.is_internal
+                    and math.cos(e) < self._wrong_way_cos]
         wrong_way = bool(opposite) and not same
         if off_road:
             self.off_road.update(obs.time, obs.step, {"off_road": {
