@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from udmc_sumo.cli.common import UsageError
+from udmc_sumo.cli.common import UsageError, integer_arg, number_arg
 from udmc_sumo.drivers import UDMC_PRESETS
 
 
@@ -25,6 +25,19 @@ def add_driver_options(parser: argparse.ArgumentParser) -> None:
                            "vehicle fields alone, as in the paper (ablation)")
     udmc.add_argument("--uncertainty-aware", action="store_true",
                       help="widen agent fields by the predictor's standard deviation")
+    udmc.add_argument("--track-agents", action="store_true",
+                      help="filter the agents' observed states (one Kalman filter each) before "
+                           "prediction and fields use them; for noisy or late V2X observations")
+    udmc.add_argument("--agent-position-sd", type=number_arg(low=0), default=None, metavar="SD",
+                      help="[m] position noise of the observations the filter assumes (default "
+                           "0.5); implies --track-agents")
+    udmc.add_argument("--agent-speed-sd", type=number_arg(low=0), default=None, metavar="SD",
+                      help="[m/s] speed noise of the observations the filter assumes (default "
+                           "0.5); implies --track-agents")
+    udmc.add_argument("--agent-latency-steps", type=integer_arg(0, 1000), default=None,
+                      metavar="K", help="control steps the observations are late: the filter "
+                                        "predicts the agents this far (default 0); implies "
+                                        "--track-agents")
     udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
                       help="NLP solver (default: fatrop, retried with ipopt on failure)")
 
@@ -50,4 +63,10 @@ def driver_options(args: argparse.Namespace) -> dict[str, object]:
         opts["uncertainty_aware"] = True
     if args.solver is not None:
         opts["solver"] = args.solver
+    told = {key: value for key, value in (
+        ("agent_position_sd", args.agent_position_sd), ("agent_speed_sd", args.agent_speed_sd),
+        ("agent_latency_steps", args.agent_latency_steps)) if value is not None}
+    if args.track_agents or told:
+        opts["track_agents"] = True
+        opts.update(told)
     return opts

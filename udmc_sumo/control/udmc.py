@@ -15,12 +15,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from udmc_sumo.checks import check_choice, check_positive, check_range
+from udmc_sumo.control.agent_filter import AgentFilterConfig, AgentTracker
 from udmc_sumo.control.agent_slots import (
     PredictedAgents,
     fill_agent_slots,
@@ -92,6 +93,15 @@ class UdmcConfig:
     """The reference stops the ego's front this far before a stop line [m]."""
     rules: RulesConfig = field(default_factory=RulesConfig)
     """The rules the paper does not have, one switch each."""
+    track_agents: bool = False
+    """Estimate the agents' states with one Kalman filter each (``control.agent_filter``)
+    before prediction, stops and fields use them: for noisy or late V2X observations."""
+    agent_position_sd: float = 0.5
+    """[m] Position noise of the agents' observations the filter assumes."""
+    agent_speed_sd: float = 0.5
+    """[m/s] Speed noise of the agents' observations the filter assumes."""
+    agent_latency_steps: int = 0
+    """Control steps the agents' observations are late; the filter predicts them this far."""
 
     def __post_init__(self) -> None:
         for name, kind in (("ocp", OcpConfig), ("speed_profile", SpeedProfileConfig),
@@ -104,7 +114,12 @@ class UdmcConfig:
             raise ValueError(f"UdmcConfig.uncertainty_aware must be True or False, "
                              f"got {self.uncertainty_aware!r}")
         check_positive(self, ("vehicle_radius", "pedestrian_radius", "leader_range",
-                              "fallback_decel", "yellow_decel"), ("stop_margin",))
+                              "fallback_decel", "yellow_decel"),
+                       ("stop_margin", "agent_position_sd", "agent_speed_sd"))
+        if not isinstance(self.track_agents, bool):
+            raise ValueError(f"UdmcConfig.track_agents must be True or False, "
+                             f"got {self.track_agents!r}")
+        check_range(self, "agent_latency_steps", 0, 1000, integer=True)
         check_range(self, "speed_margin", 1.0)
         check_range(self, "max_fallback_steps", 0, integer=True)
 
@@ -129,6 +144,7 @@ class UDMCDriver:
         self.config = config
         self.ocp: UdmcOcp | None = None
         self.predictors: dict[str, Predictor] = {}
+        self.tracker: AgentTracker | None = None
 
     # -- set-up -------------------------------------------------------------------------------
     def reset(self, context: DriverContext) -> None:
@@ -152,12 +168,17 @@ class UDMCDriver:
         self._since_success = 0
         self._u_prev = np.zeros(2)
         self.v_max = context.target_speed * cfg.speed_margin
+        self.tracker = (AgentTracker(AgentFilterConfig(
+            position_sd=cfg.agent_position_sd, speed_sd=cfg.agent_speed_sd,
+            latency_steps=cfg.agent_latency_steps), context.dt) if cfg.track_agents else None)
 
     # -- one step -----------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
         if self.ocp is None:
             raise RuntimeError("UDMCDriver: reset() first")
         t0 = time.perf_counter()
+        if self.tracker is not None:
+            obs = replace(obs, agents=self.tracker.update(obs.agents, obs.time))
         pose = self._observe(obs)
         agents = self._predict(obs, pose)
         stop = self._choose_stop(obs, pose)
