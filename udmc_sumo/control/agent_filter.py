@@ -10,9 +10,10 @@ and gives the Driver the filtered agents instead, each predicted forward by the 
 - heading: state ``[yaw, yaw_rate]``, constant turn rate with white yaw acceleration,
   measured yaw (innovation wrapped);
 - position and velocity: state ``[x, y, vx, vy]``, the velocity turning at the filtered yaw
-  rate (a linear CTRV: exact for a constant turn), white acceleration along and across the
-  heading with separate spreads (vehicles keep their lane far better than their speed),
-  measured position and velocity;
+  rate (a linear CTRV: exact for a constant turn) and changing by the acceleration the message
+  reports (a known input, so a braking leader is followed without lag), plus white
+  acceleration along and across the heading with separate spreads (vehicles keep their lane
+  far better than their speed); measured position and velocity;
 - a message identical to the last one from the same agent (a lost message whose last known
   state is held) is no measurement: the track is only predicted;
 - a position innovation beyond ``gate_sigma`` (an instantaneous SUMO lane change, an agent
@@ -55,19 +56,24 @@ class AgentFilterConfig:
     """[m/s] Measurement noise of a message's speed, along the heading."""
     latency_steps: int = 0
     """Control steps a message is late: each agent is predicted this far forward."""
-    vehicle_accel_sd: tuple[float, float] = (3.0, 0.5)
-    """[m/s^2] White-acceleration spread of a vehicle along and across its heading."""
+    vehicle_accel_sd: tuple[float, float] = (1.5, 0.5)
+    """[m/s^2] White-acceleration spread of a vehicle along and across its heading, beyond
+    the acceleration its messages report."""
     person_accel_sd: tuple[float, float] = (1.0, 1.0)
     """[m/s^2] The same for a pedestrian."""
     yaw_accel_sd: float = 1.0
     """[rad/s^2] White yaw-acceleration spread."""
+    margin_sigma: float = 2.0
+    """The agents' fields widen by this many standard deviations of the estimated position
+    (``AgentTracker.margin``)."""
     gate_sigma: float = 5.0
     """A position innovation beyond this many standard deviations restarts the track."""
     max_missed_steps: int = 20
     """A track not seen for more steps than this is forgotten."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("yaw_accel_sd", "gate_sigma"), ("position_sd", "speed_sd"))
+        check_positive(self, ("yaw_accel_sd", "gate_sigma"),
+                       ("position_sd", "speed_sd", "margin_sigma"))
         check_range(self, "latency_steps", 0, 1000, integer=True)
         check_range(self, "max_missed_steps", 0, 100000, integer=True)
         for name in ("vehicle_accel_sd", "person_accel_sd"):
@@ -123,7 +129,11 @@ class _Track:
     rows: deque[np.ndarray]
     """Filtered history rows ``[x, y, yaw, vx, vy]``, oldest first, one per step."""
     last_message: np.ndarray
+    accel: float = 0.0
+    """[m/s^2] The acceleration along the heading the last message reported."""
     missed: int = 0
+    margin: float = 0.0
+    """[m] ``margin_sigma`` standard deviations of the position given to the Driver."""
 
 
 class AgentTracker:
@@ -143,6 +153,12 @@ class AgentTracker:
     def reset(self) -> None:
         self._tracks.clear()
 
+    def margin(self, agent_id: str) -> float:
+        """[m] How much wider the agent's field should be for the uncertainty of its estimated
+        position (0 for an agent not tracked)."""
+        track = self._tracks.get(agent_id)
+        return 0.0 if track is None else track.margin
+
     def update(self, agents: tuple[Agent, ...], time: float) -> tuple[Agent, ...]:
         """Filter this step's messages; the agents in the same order, estimated now."""
         seen = set()
@@ -158,6 +174,7 @@ class AgentTracker:
                 if not np.array_equal(message, track.last_message):
                     self._correct(track, message, time)
                 track.missed = 0
+            track.accel = float(agent.accel)
             out.append(self._estimate(agent, track))
         for agent_id in list(self._tracks):
             if agent_id not in seen:
@@ -185,16 +202,16 @@ class AgentTracker:
         steps = round((time - track.time) / self.dt)
         accel_sd = (self.config.person_accel_sd if kind is AgentKind.PERSON
                     else self.config.vehicle_accel_sd)
+        tau = self.dt
+        f_h = np.array([[1.0, tau], [0.0, 1.0]])
+        g_h = np.array([0.5 * tau**2, tau])
         for _ in range(max(steps, 0)):
-            tau = self.dt
             yaw, rate = track.heading
-            f_h = np.array([[1.0, tau], [0.0, 1.0]])
-            g_h = np.array([0.5 * tau**2, tau])
             track.heading = np.array([wrap_angle(yaw + rate * tau), rate])
             track.heading_cov = (f_h @ track.heading_cov @ f_h.T
                                  + self.config.yaw_accel_sd**2 * np.outer(g_h, g_h))
             f = _turn_transition(rate, tau)
-            track.state = f @ track.state
+            track.state = _step_state(track.state, yaw, rate, track.accel, tau)
             track.cov = f @ track.cov @ f.T + _accel_noise(yaw, accel_sd, tau)
             track.time += tau
             track.rows.append(self._row(track))
@@ -246,17 +263,41 @@ class AgentTracker:
     def _estimate(self, agent: Agent, track: _Track) -> Agent:
         """``agent`` with the track's state, extrapolated by the latency, and its history."""
         rows = list(track.rows)
-        state, (yaw, rate) = track.state, track.heading
-        for k in range(1, self.config.latency_steps + 1):
-            tau = k * self.dt
-            x, y, vx, vy = _turn_transition(rate, tau) @ state
-            rows.append(np.array([x, y, wrap_angle(yaw + rate * tau), vx, vy]))
+        state, (yaw, rate), cov = track.state, track.heading, track.cov
+        accel_sd = (self.config.person_accel_sd if agent.kind is AgentKind.PERSON
+                    else self.config.vehicle_accel_sd)
+        for _ in range(self.config.latency_steps):
+            f = _turn_transition(rate, self.dt)
+            cov = f @ cov @ f.T + _accel_noise(yaw, accel_sd, self.dt)
+            state = _step_state(state, yaw, rate, track.accel, self.dt)
+            yaw = wrap_angle(yaw + rate * self.dt)
+            rows.append(np.array([state[0], state[1], yaw, state[2], state[3]]))
+        # The larger axis of the position's covariance ellipse.
+        track.margin = self.config.margin_sigma * math.sqrt(
+            max(float(np.linalg.eigvalsh(cov[:2, :2])[-1]), 0.0))
         rows = rows[-HISTORY_LEN:]
         history = np.stack([rows[0]] * (HISTORY_LEN - len(rows)) + rows)
         x, y, yaw_now, vx, vy = history[-1]
         speed = vx * math.cos(yaw_now) + vy * math.sin(yaw_now)
         return replace(agent, pose=np.array([x, y, yaw_now]), velocity=np.array([vx, vy]),
                        speed=float(speed), history=history)
+
+
+def _step_state(state: np.ndarray, yaw: float, rate: float, accel: float, tau: float
+                ) -> np.ndarray:
+    """``[x, y, vx, vy]`` after ``tau`` [s] turning at ``rate`` with the reported ``accel``
+    along ``yaw``; braking ends at a standstill (SUMO's vehicles do not reverse)."""
+    out = _turn_transition(rate, tau) @ state
+    heading = np.array([math.cos(yaw), math.sin(yaw)])
+    along = float(state[2:] @ heading)
+    if accel < 0 and along + accel * tau <= 0 <= along:
+        stop = along / -accel
+        out[:2] = state[:2] + heading * (0.5 * along * stop)
+        out[2:] = state[2:] - heading * along
+        return out
+    out[:2] += heading * (0.5 * accel * tau**2)
+    out[2:] += heading * (accel * tau)
+    return out
 
 
 def _message(agent: Agent) -> np.ndarray:

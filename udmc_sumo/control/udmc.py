@@ -271,6 +271,12 @@ class UDMCDriver:
                          lambda vehicles: leader_index(self.path, vehicles, pose.s,
                                                        cfg.leader_range),
                          ocp.config.potentials, cfg.uncertainty_aware, cfg.rules.bumper_ttc)
+        if self.tracker is not None:
+            # Widen the fields (eq. 19's r_a, r_b; eq. 22's r_PD) by the estimates' uncertainty.
+            for i, a in enumerate(agents.vehicles):
+                values["veh_shape"][i, 3] += self.tracker.margin(a.id)
+            for i, a in enumerate(agents.persons):
+                values["ped_shape"][i, 1] += self.tracker.margin(a.id)
         if stop is not None:
             values["tl"] = stop.tl
         values["u_prev"] = self._u_prev
