@@ -33,9 +33,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from udmc_sumo.angles import wrap_angle
 from udmc_sumo.checks import check_positive, check_range
 from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind
+from udmc_sumo.prediction.base import wrap_angle
 
 VELOCITY_SD_FLOOR = 0.05
 """[m/s] Smallest velocity measurement spread: keeps the innovation covariance invertible
@@ -84,35 +84,62 @@ class AgentFilterConfig:
                                  f"(along, across the heading), got {value!r}")
 
 
-def _rotation(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s], [s, c]])
+def _rotations(angles: np.ndarray) -> np.ndarray:
+    """``(m, 2, 2)`` rotation matrices by ``angles`` ``(m,)``."""
+    c, s = np.cos(angles), np.sin(angles)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def _turn_transition(yaw_rate: float, tau: float) -> np.ndarray:
-    """``F`` of ``[x, y, vx, vy]`` over ``tau`` [s], the velocity turning at ``yaw_rate``."""
-    theta = yaw_rate * tau
-    if abs(theta) < 1e-6:
-        m = tau * np.eye(2)
-    else:
-        # Integral of the turning velocity: position moves by M v.
-        m = np.array([[math.sin(theta), -(1.0 - math.cos(theta))],
-                      [1.0 - math.cos(theta), math.sin(theta)]]) / yaw_rate
-    f = np.eye(4)
-    f[:2, 2:] = m
-    f[2:, 2:] = _rotation(theta)
+def _turn_transitions(rates: np.ndarray, tau: float) -> np.ndarray:
+    """``(m, 4, 4)`` ``F`` of ``[x, y, vx, vy]`` over ``tau`` [s], each velocity turning at its
+    yaw rate ``rates`` ``(m,)`` [rad/s]."""
+    theta = rates * tau
+    small = np.abs(theta) < 1e-6
+    w = np.where(small, 1.0, rates)
+    # Position moves by M v, the integral of the turning velocity (its series for a small turn).
+    m11 = np.where(small, tau, np.sin(theta) / w)
+    m21 = np.where(small, 0.5 * theta * tau, (1.0 - np.cos(theta)) / w)
+    f = np.tile(np.eye(4), (len(rates), 1, 1))
+    f[:, 0, 2], f[:, 0, 3], f[:, 1, 2], f[:, 1, 3] = m11, -m21, m21, m11
+    f[:, 2:, 2:] = _rotations(theta)
     return f
 
 
-def _accel_noise(yaw: float, accel_sd: tuple[float, float], tau: float) -> np.ndarray:
-    """``Q`` of a piecewise-constant white acceleration with spreads along and across ``yaw``."""
-    r = _rotation(yaw)
-    a = r @ np.diag([accel_sd[0] ** 2, accel_sd[1] ** 2]) @ r.T
-    q = np.empty((4, 4))
-    q[:2, :2] = 0.25 * tau**4 * a
-    q[:2, 2:] = q[2:, :2] = 0.5 * tau**3 * a
-    q[2:, 2:] = tau**2 * a
+def _accel_noises(yaws: np.ndarray, accel_sd: np.ndarray, tau: float) -> np.ndarray:
+    """``(m, 4, 4)`` ``Q`` of a piecewise-constant white acceleration with spreads
+    ``accel_sd`` ``(m, 2)`` along and across each heading ``yaws``."""
+    r = _rotations(yaws)
+    a = np.einsum("mij,mj,mkj->mik", r, accel_sd**2, r)
+    q = np.empty((len(yaws), 4, 4))
+    q[:, :2, :2] = 0.25 * tau**4 * a
+    q[:, :2, 2:] = q[:, 2:, :2] = 0.5 * tau**3 * a
+    q[:, 2:, 2:] = tau**2 * a
     return q
+
+
+def _step_states(state: np.ndarray, yaws: np.ndarray, rates: np.ndarray, accel: np.ndarray,
+                 tau: float) -> np.ndarray:
+    """``(m, 4)`` ``[x, y, vx, vy]`` after ``tau`` [s] turning at ``rates`` with the reported
+    ``accel`` along ``yaws``; braking ends at a standstill (SUMO's vehicles do not reverse)."""
+    out = np.einsum("mij,mj->mi", _turn_transitions(rates, tau), state)
+    heading = np.stack([np.cos(yaws), np.sin(yaws)], -1)
+    along = np.einsum("mi,mi->m", state[:, 2:], heading)
+    out[:, :2] += heading * (0.5 * accel * tau**2)[:, None]
+    out[:, 2:] += heading * (accel * tau)[:, None]
+    stops = (accel < 0) & (along >= 0) & (along + accel * tau <= 0)
+    if stops.any():
+        t_stop = along[stops] / -accel[stops]
+        h = heading[stops]
+        out[stops, :2] = state[stops, :2] + h * (0.5 * along[stops] * t_stop)[:, None]
+        out[stops, 2:] = state[stops, 2:] - h * along[stops, None]
+    return out
+
+
+def _largest_sd(cov: np.ndarray) -> np.ndarray:
+    """``(m,)`` the larger semi-axis of each ``(m, 2, 2)`` covariance's ellipse (closed form)."""
+    half_trace = 0.5 * (cov[:, 0, 0] + cov[:, 1, 1])
+    det = cov[:, 0, 0] * cov[:, 1, 1] - cov[:, 0, 1] * cov[:, 1, 0]
+    return np.sqrt(np.maximum(half_trace + np.sqrt(np.maximum(half_trace**2 - det, 0.0)), 0.0))
 
 
 @dataclass
@@ -138,7 +165,8 @@ class _Track:
 
 class AgentTracker:
     """``tracker.update(agents, time)`` is the agents with filtered, latency-compensated states
-    (module docstring); one instance per episode (``reset`` starts afresh)."""
+    (module docstring); one instance per episode (``reset`` starts afresh). The filters of all
+    agents run as one batch of arrays per step."""
 
     def __init__(self, config: AgentFilterConfig, dt: float) -> None:
         if not dt > 0:
@@ -147,8 +175,8 @@ class AgentTracker:
         self.dt = dt
         self._tracks: dict[str, _Track] = {}
         self._pos_var = config.position_sd**2
-        self._vel_var = (max(config.speed_sd, VELOCITY_SD_FLOOR) ** 2,
-                         VELOCITY_SD_FLOOR**2)
+        self._vel_var = np.array([max(config.speed_sd, VELOCITY_SD_FLOOR) ** 2,
+                                  VELOCITY_SD_FLOOR**2])
 
     def reset(self) -> None:
         self._tracks.clear()
@@ -161,143 +189,154 @@ class AgentTracker:
 
     def update(self, agents: tuple[Agent, ...], time: float) -> tuple[Agent, ...]:
         """Filter this step's messages; the agents in the same order, estimated now."""
-        seen = set()
-        out = []
-        for agent in agents:
-            seen.add(agent.id)
-            track = self._tracks.get(agent.id)
-            message = _message(agent)
-            if track is None:
-                track = self._tracks[agent.id] = self._start(message, time)
-            else:
-                self._advance(track, agent.kind, time)
-                if not np.array_equal(message, track.last_message):
-                    self._correct(track, message, time)
-                track.missed = 0
-            track.accel = float(agent.accel)
-            out.append(self._estimate(agent, track))
-        for agent_id in list(self._tracks):
-            if agent_id not in seen:
-                self._tracks[agent_id].missed += 1
-                if self._tracks[agent_id].missed > self.config.max_missed_steps:
-                    del self._tracks[agent_id]
-        return tuple(out)
+        if not agents:
+            self._forget(set())
+            return ()
+        messages = np.array([_message(a) for a in agents])
+        accel = np.array([float(a.accel) for a in agents])
+        accel_sd = np.array([self.config.person_accel_sd if a.kind is AgentKind.PERSON
+                             else self.config.vehicle_accel_sd for a in agents], dtype=float)
+        known = [i for i, a in enumerate(agents) if a.id in self._tracks]
+        for i, a in enumerate(agents):
+            if a.id not in self._tracks:
+                self._tracks[a.id] = self._start(messages[i], time)
+        tracks = [self._tracks[a.id] for a in agents]
+        if known:
+            batch = [tracks[i] for i in known]
+            self._advance(batch, accel_sd[known], time)
+            fresh = [k for k, i in enumerate(known)
+                     if not np.array_equal(messages[i], batch[k].last_message)]
+            if fresh:
+                self._correct([batch[k] for k in fresh], messages[[known[k] for k in fresh]],
+                              time)
+        for track, a in zip(tracks, accel, strict=True):
+            track.accel = float(a)
+            track.missed = 0
+        self._forget({a.id for a in agents})
+        return self._estimates(agents, tracks, accel_sd)
+
+    def _forget(self, seen: set[str]) -> None:
+        for agent_id in [k for k in self._tracks if k not in seen]:
+            track = self._tracks[agent_id]
+            track.missed += 1
+            if track.missed > self.config.max_missed_steps:
+                del self._tracks[agent_id]
 
     # -- the filter ---------------------------------------------------------------------------
     def _start(self, message: np.ndarray, time: float) -> _Track:
         x, y, yaw, vx, vy = message
-        r_vel = self._velocity_cov(yaw)
         cov = np.zeros((4, 4))
         cov[:2, :2] = self._pos_var * np.eye(2)
-        cov[2:, 2:] = r_vel
-        state = np.array([x, y, vx, vy])
-        row = np.array([x, y, yaw, vx, vy])
-        return _Track(state=state, cov=cov, heading=np.array([yaw, 0.0]),
+        cov[2:, 2:] = self._velocity_covs(np.array([yaw]))[0]
+        return _Track(state=np.array([x, y, vx, vy]), cov=cov, heading=np.array([yaw, 0.0]),
                       heading_cov=np.diag([YAW_SD_FLOOR**2, INITIAL_YAW_RATE_SD**2]),
-                      time=time, rows=deque([row], maxlen=HISTORY_LEN),
+                      time=time, rows=deque([message.copy()], maxlen=HISTORY_LEN),
                       last_message=message.copy())
 
-    def _advance(self, track: _Track, kind: AgentKind, time: float) -> None:
-        """Predict ``track`` to ``time`` (several steps if messages were missed)."""
-        steps = round((time - track.time) / self.dt)
-        accel_sd = (self.config.person_accel_sd if kind is AgentKind.PERSON
-                    else self.config.vehicle_accel_sd)
+    def _advance(self, tracks: list[_Track], accel_sd: np.ndarray, time: float) -> None:
+        """Predict ``tracks`` to ``time``, one step at a time (several if messages were
+        missed), appending a history row per step."""
         tau = self.dt
+        steps = np.array([round((time - t.time) / tau) for t in tracks])
+        state = np.stack([t.state for t in tracks])
+        cov = np.stack([t.cov for t in tracks])
+        heading = np.stack([t.heading for t in tracks])
+        heading_cov = np.stack([t.heading_cov for t in tracks])
+        accel = np.array([t.accel for t in tracks])
         f_h = np.array([[1.0, tau], [0.0, 1.0]])
-        g_h = np.array([0.5 * tau**2, tau])
-        for _ in range(max(steps, 0)):
-            yaw, rate = track.heading
-            track.heading = np.array([wrap_angle(yaw + rate * tau), rate])
-            track.heading_cov = (f_h @ track.heading_cov @ f_h.T
-                                 + self.config.yaw_accel_sd**2 * np.outer(g_h, g_h))
-            f = _turn_transition(rate, tau)
-            track.state = _step_state(track.state, yaw, rate, track.accel, tau)
-            track.cov = f @ track.cov @ f.T + _accel_noise(yaw, accel_sd, tau)
-            track.time += tau
-            track.rows.append(self._row(track))
-        track.time = time
+        q_h = self.config.yaw_accel_sd**2 * np.outer([0.5 * tau**2, tau], [0.5 * tau**2, tau])
+        for k in range(int(steps.max(initial=0))):
+            on = steps > k
+            yaw, rate = heading[on, 0], heading[on, 1]
+            f = _turn_transitions(rate, tau)
+            state[on] = _step_states(state[on], yaw, rate, accel[on], tau)
+            cov[on] = f @ cov[on] @ f.transpose(0, 2, 1) + _accel_noises(yaw, accel_sd[on], tau)
+            heading[on, 0] = wrap_angle(yaw + rate * tau)
+            heading_cov[on] = f_h @ heading_cov[on] @ f_h.T + q_h
+            for i in np.flatnonzero(on):
+                tracks[i].rows.append(np.array([*state[i, :2], heading[i, 0], *state[i, 2:]]))
+        for i, t in enumerate(tracks):
+            t.state, t.cov, t.heading, t.heading_cov = state[i], cov[i], heading[i], heading_cov[i]
+            t.time = time
 
-    def _correct(self, track: _Track, message: np.ndarray, time: float) -> None:
-        """Update ``track`` with this step's message (its last row is replaced)."""
+    def _correct(self, tracks: list[_Track], messages: np.ndarray, time: float) -> None:
+        """Update ``tracks`` with their messages ``(m, 5)``; each last history row becomes the
+        corrected state."""
+        state = np.stack([t.state for t in tracks])
+        cov = np.stack([t.cov for t in tracks])
+        heading = np.stack([t.heading for t in tracks])
+        heading_cov = np.stack([t.heading_cov for t in tracks])
         # Heading: scalar measurement of the yaw.
-        innov_h = wrap_angle(float(message[2]) - float(track.heading[0]))
-        s_h = track.heading_cov[0, 0] + YAW_SD_FLOOR**2
-        k_h = track.heading_cov[:, 0] / s_h
-        track.heading = track.heading + k_h * innov_h
-        track.heading[0] = wrap_angle(float(track.heading[0]))
-        track.heading_cov = track.heading_cov - np.outer(k_h, track.heading_cov[0])
+        innov_h = wrap_angle(messages[:, 2] - heading[:, 0])
+        gain_h = heading_cov[:, :, 0] / (heading_cov[:, 0, 0] + YAW_SD_FLOOR**2)[:, None]
+        heading = heading + gain_h * innov_h[:, None]
+        heading[:, 0] = wrap_angle(heading[:, 0])
+        heading_cov = heading_cov - gain_h[:, :, None] * heading_cov[:, None, 0, :]
         # Position and velocity: the whole state is measured (H = I).
-        z = np.array([message[0], message[1], message[3], message[4]])
-        r = np.zeros((4, 4))
-        r[:2, :2] = self._pos_var * np.eye(2)
-        r[2:, 2:] = self._velocity_cov(float(message[2]))
-        innov = z - track.state
-        s = track.cov + r
-        gate = self.config.gate_sigma
-        if self._pos_var > 0 and innov[:2] @ np.linalg.solve(s[:2, :2], innov[:2]) > gate**2:
-            restarted = self._start(message, time)
-            track.state, track.cov = restarted.state, restarted.cov
-            track.heading, track.heading_cov = restarted.heading, restarted.heading_cov
-            track.rows.clear()
-        else:
-            gain = np.linalg.solve(s.T, track.cov.T).T
-            track.state = track.state + gain @ innov
-            i_k = np.eye(4) - gain
-            # Joseph form: the covariance stays symmetric and positive with a gain near 1.
-            track.cov = i_k @ track.cov @ i_k.T + gain @ r @ gain.T
-            if track.rows:
-                track.rows.pop()
-        track.rows.append(self._row(track))
-        track.last_message = message.copy()
+        r = np.zeros((len(tracks), 4, 4))
+        r[:, :2, :2] = self._pos_var * np.eye(2)
+        r[:, 2:, 2:] = self._velocity_covs(messages[:, 2])
+        innov = messages[:, [0, 1, 3, 4]] - state
+        s = cov + r
+        gain = np.linalg.solve(s.transpose(0, 2, 1), cov.transpose(0, 2, 1)).transpose(0, 2, 1)
+        state = state + np.einsum("mij,mj->mi", gain, innov)
+        i_k = np.eye(4) - gain
+        # Joseph form: the covariance stays symmetric and positive with a gain near 1.
+        cov = (i_k @ cov @ i_k.transpose(0, 2, 1)
+               + gain @ r @ gain.transpose(0, 2, 1))
+        gate = np.zeros(len(tracks), dtype=bool)
+        if self._pos_var > 0:
+            d2 = np.einsum("mi,mi->m", innov[:, :2],
+                           np.linalg.solve(s[:, :2, :2], innov[:, :2, None])[..., 0])
+            gate = d2 > self.config.gate_sigma**2
+        for i, t in enumerate(tracks):
+            if gate[i]:
+                # An instantaneous lane change or a teleport: start afresh from the message.
+                fresh = self._start(messages[i], time)
+                t.state, t.cov, t.heading = fresh.state, fresh.cov, fresh.heading
+                t.heading_cov, t.rows = fresh.heading_cov, fresh.rows
+            else:
+                t.state, t.cov, t.heading, t.heading_cov = (state[i], cov[i], heading[i],
+                                                            heading_cov[i])
+                t.rows[-1] = np.array([*state[i, :2], heading[i, 0], *state[i, 2:]])
+            t.last_message = messages[i].copy()
 
-    def _velocity_cov(self, yaw: float) -> np.ndarray:
-        r = _rotation(yaw)
-        return r @ np.diag(self._vel_var) @ r.T
-
-    @staticmethod
-    def _row(track: _Track) -> np.ndarray:
-        x, y, vx, vy = track.state
-        return np.array([x, y, track.heading[0], vx, vy])
+    def _velocity_covs(self, yaws: np.ndarray) -> np.ndarray:
+        r = _rotations(yaws)
+        return np.einsum("mij,j,mkj->mik", r, self._vel_var, r)
 
     # -- what the Driver is given -------------------------------------------------------------
-    def _estimate(self, agent: Agent, track: _Track) -> Agent:
-        """``agent`` with the track's state, extrapolated by the latency, and its history."""
-        rows = list(track.rows)
-        state, (yaw, rate), cov = track.state, track.heading, track.cov
-        accel_sd = (self.config.person_accel_sd if agent.kind is AgentKind.PERSON
-                    else self.config.vehicle_accel_sd)
-        for _ in range(self.config.latency_steps):
-            f = _turn_transition(rate, self.dt)
-            cov = f @ cov @ f.T + _accel_noise(yaw, accel_sd, self.dt)
-            state = _step_state(state, yaw, rate, track.accel, self.dt)
-            yaw = wrap_angle(yaw + rate * self.dt)
-            rows.append(np.array([state[0], state[1], yaw, state[2], state[3]]))
-        # The larger axis of the position's covariance ellipse.
-        track.margin = self.config.margin_sigma * math.sqrt(
-            max(float(np.linalg.eigvalsh(cov[:2, :2])[-1]), 0.0))
-        rows = rows[-HISTORY_LEN:]
-        history = np.stack([rows[0]] * (HISTORY_LEN - len(rows)) + rows)
-        x, y, yaw_now, vx, vy = history[-1]
-        speed = vx * math.cos(yaw_now) + vy * math.sin(yaw_now)
-        return replace(agent, pose=np.array([x, y, yaw_now]), velocity=np.array([vx, vy]),
-                       speed=float(speed), history=history)
-
-
-def _step_state(state: np.ndarray, yaw: float, rate: float, accel: float, tau: float
-                ) -> np.ndarray:
-    """``[x, y, vx, vy]`` after ``tau`` [s] turning at ``rate`` with the reported ``accel``
-    along ``yaw``; braking ends at a standstill (SUMO's vehicles do not reverse)."""
-    out = _turn_transition(rate, tau) @ state
-    heading = np.array([math.cos(yaw), math.sin(yaw)])
-    along = float(state[2:] @ heading)
-    if accel < 0 and along + accel * tau <= 0 <= along:
-        stop = along / -accel
-        out[:2] = state[:2] + heading * (0.5 * along * stop)
-        out[2:] = state[2:] - heading * along
-        return out
-    out[:2] += heading * (0.5 * accel * tau**2)
-    out[2:] += heading * (accel * tau)
-    return out
+    def _estimates(self, agents: tuple[Agent, ...], tracks: list[_Track],
+                   accel_sd: np.ndarray) -> tuple[Agent, ...]:
+        """The agents with their tracks' states extrapolated by the latency, their histories
+        and margins."""
+        state = np.stack([t.state for t in tracks])
+        heading = np.stack([t.heading for t in tracks])
+        accel = np.array([t.accel for t in tracks])
+        latency = self.config.latency_steps
+        extra = np.empty((latency, len(tracks), 5))
+        yaw = heading[:, 0].copy()
+        for k in range(latency):
+            state = _step_states(state, yaw, heading[:, 1], accel, self.dt)
+            yaw = wrap_angle(yaw + heading[:, 1] * self.dt)
+            extra[k, :, :2], extra[k, :, 2], extra[k, :, 3:] = state[:, :2], yaw, state[:, 2:]
+        cov = np.stack([t.cov for t in tracks])
+        if latency:
+            lag = latency * self.dt
+            f = _turn_transitions(heading[:, 1], lag)
+            cov = f @ cov @ f.transpose(0, 2, 1) + _accel_noises(heading[:, 0], accel_sd, lag)
+        margins = self.config.margin_sigma * _largest_sd(cov[:, :2, :2])
+        out = []
+        for i, (agent, track) in enumerate(zip(agents, tracks, strict=True)):
+            track.margin = float(margins[i])
+            rows = [*track.rows, *extra[:, i]][-HISTORY_LEN:]
+            history = np.stack([rows[0]] * (HISTORY_LEN - len(rows)) + rows)
+            x, y, yaw_now, vx, vy = history[-1]
+            speed = vx * math.cos(yaw_now) + vy * math.sin(yaw_now)
+            out.append(replace(agent, pose=np.array([x, y, yaw_now]),
+                               velocity=np.array([vx, vy]), speed=float(speed),
+                               history=history))
+        return tuple(out)
 
 
 def _message(agent: Agent) -> np.ndarray:
