@@ -40,6 +40,20 @@ def test_command_line_options_give_the_label() -> None:
     assert variant_label(args.driver, driver_options(args)) == "udmc[paper,no_ttc,predictor=cv]"
 
 
+def test_telling_the_observation_noise_switches_agent_tracking_on() -> None:
+    def options(*flags: str) -> dict:
+        return driver_options(_parser().parse_args(["run", "ml_acc", "--driver", "udmc", *flags]))
+
+    assert "track_agents" not in options()
+    assert options("--track-agents") == {"track_agents": True}
+    told = options("--agent-position-sd", "0.3", "--agent-latency-steps", "2")
+    assert told == {"track_agents": True, "agent_position_sd": 0.3, "agent_latency_steps": 2}
+    assert variant_label("udmc", told) == \
+        "udmc[agent_latency_steps=2,agent_position_sd=0.3,track_agents]"
+    driver = make_driver("udmc", **told)
+    assert driver.config.track_agents and driver.config.agent_latency_steps == 2  # type: ignore[attr-defined]
+
+
 def test_paper_preset_switches_every_rule_off_and_options_still_apply() -> None:
     paper = make_driver("udmc", preset="paper")
     assert paper.config.rules == RulesConfig.paper()  # type: ignore[attr-defined]

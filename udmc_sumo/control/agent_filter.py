@@ -21,8 +21,9 @@ and gives the Driver the filtered agents instead, each predicted forward by the 
 - the history given to the predictor is the track's own filtered rows, ending at the latency
   extrapolation: it is consistent with the pose, whatever the message's own history held.
 
-With zero measurement noise the filter follows each message exactly (gain 1), so a tracked
-noise-free run differs from an untracked one only by the latency extrapolation.
+With zero measurement noise the filter follows each message's position exactly (gain 1) and
+its velocity within ``VELOCITY_SD_FLOOR``; the tracking stays a switch of the Driver
+(``UdmcConfig.track_agents``, off by default), so noise-free runs are not touched.
 """
 
 from __future__ import annotations
