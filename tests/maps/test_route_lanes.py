@@ -65,3 +65,22 @@ def test_a_turn_reached_over_short_edges_changes_lanes_on_them(
     lanes = _lanes(path)
     assert set(lanes) <= route_lanes(net, route), lanes
     assert lanes[-1] == route.goal_lane.id
+
+
+def test_three_lanes_over_before_a_split_fit_in_56_m(tmp_path_factory,
+                                                      caplog: pytest.LogCaptureFixture) -> None:
+    """Town04: a start in the leftmost of four lanes 56 m before the split whose right branch
+    the route takes (a random benchmark route): three brisk changes, not the other branch."""
+    town = carla_town("Town04")
+    if town is None:
+        pytest.skip("CARLA Town04.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA")
+    net = RoadNetwork.load(convert(town, tmp_path_factory.mktemp("town04")))
+    pts = [carla_to_map(-75.153, 383.879, -36.646, net.net_offset),
+           carla_to_map(360.035, 113.804, -42.614, net.net_offset)]
+    route = _route(net, [(float(x), float(y), float(h)) for x, y, h in pts])
+    with caplog.at_level(logging.INFO):
+        path = LaneGraph.build(net).astar_route(route)
+    lanes = _lanes(path)
+    assert set(lanes) <= route_lanes(net, route), lanes
+    assert sum(w.via in ("left", "right") for w in path) == 3
+    assert "planning on all lanes" not in caplog.text

@@ -96,6 +96,9 @@ class Waypoint:
 SHORTEST_CHANGE = 2.0
 """Shortest lane change [m] of a route whose lanes connect by no longer one
 (``LaneGraph.astar_route``)."""
+BRISK_CHANGE = 10.0
+"""Planned length of each lane change [m] of such a route: several changes in a row before a
+split (three lanes over in 50 m) fit only when each is brisk."""
 
 _FOLLOW, _LEFT, _RIGHT = 0, 1, 2
 _VIA = {_FOLLOW: "lane", _LEFT: "left", _RIGHT: "right"}
@@ -276,7 +279,8 @@ class LaneGraph:
 
         When the route's lanes do not connect with lane changes of at least
         ``min_change_length`` (a turn whose lane is reached only over short edges, as at a
-        junction right after another), the change may be as short as ``SHORTEST_CHANGE``; when
+        junction right after another; several lanes to cross before a split), each change is
+        planned ``BRISK_CHANGE`` long and may be as short as ``SHORTEST_CHANGE``; when
         they connect only across a line that forbids the change (a start in a turn lane whose
         turn the route does not take), the path crosses it (with a warning). A change on the
         route beats a path that leaves it, which SUMO's route and the benchmark's judge would
@@ -290,9 +294,11 @@ class LaneGraph:
         except ValueError as exc:
             first = exc
         short = min(self.config.min_change_length, SHORTEST_CHANGE)
+        brisk = min(self.config.change_length, BRISK_CHANGE)
         for markings, how in ((True, f"with lane changes of {short:g} m or more"),
                               (False, "across a line that forbids the lane change")):
-            relaxed = replace(self.config, min_change_length=short, obey_markings=markings)
+            relaxed = replace(self.config, change_length=brisk, min_change_length=short,
+                              obey_markings=markings)
             if relaxed == self.config:
                 continue
             try:
