@@ -27,6 +27,14 @@ TOWN03 = next((d / "carla" / "Town03.xodr" for d in data_dirs()
 """CARLA's Town03 from the shared data, or None: tests that need it skip."""
 TOWN03_MISSING = "CARLA Town03.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
 
+
+def carla_town_missing(town: str) -> str | None:
+    """Why a test that needs CARLA's ``town`` map (e.g. ``"Town10HD"``) skips, or None when the
+    map is in the shared data."""
+    if any((d / "carla" / f"{town}.xodr").is_file() for d in data_dirs()):
+        return None
+    return f"CARLA {town}.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
+
 MINIMAL_SCENARIO = """
 name = "t"
 network = "ml_acc"

@@ -23,6 +23,8 @@ in the stop line's frame, and a line placed ahead on a curve (a junction entry, 
 round the corner) would put the ego outside them; the lane lines keep it in lane anyway."""
 STOP_LINE_WINDOW_M = 20.0
 """A light's stop line is looked for this far beyond its reported distance along the path [m]."""
+STOP_LINE_SAMPLES = 16
+"""Points of the path from the ego to a stop line checked against the line's lateral walls."""
 
 
 @dataclass(frozen=True)
@@ -46,8 +48,8 @@ class LightStop:
 def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: float,
                       v0: float, half_width: float, yellow_decel: float) -> LightStop | None:
     """The first light ahead that is red, or yellow while the ego (speed ``v0`` [m/s]) can
-    stop for it with ``yellow_decel`` [m/s^2]; its field spans the ego's lane (``half_width``
-    [m] each side)."""
+    stop for it with ``yellow_decel`` [m/s^2]; its field's walls stand ``half_width`` [m] each
+    side of the path to it (``light_walls``)."""
     for light in lights:
         if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
             continue
@@ -55,11 +57,35 @@ def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: f
             break
         if light.state is LightState.YELLOW and v0**2 > 2 * yellow_decel * light.distance:
             break  # too close to stop comfortably: yellow lets us pass
-        tl = np.array([1.0, *light.stop_line, half_width, -half_width])
         line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
                                  window=light.distance + STOP_LINE_WINDOW_M)
+        left, right = light_walls(path, s0, line_s, light.stop_line, half_width)
+        tl = np.array([1.0, *light.stop_line, left, right])
         return LightStop(tl=tl, line_s=line_s)
     return None
+
+
+def light_walls(path: ReferencePath, s0: float, line_s: float, stop_line: np.ndarray,
+                half_width: float) -> tuple[float, float]:
+    """F_TL's lateral walls (eq. 23's d_yl, d_yr), as the offsets ``(left, right)`` [m] from the
+    centre of a stop line at path position ``line_s`` [m], seen from ``s0`` [m]: the lane's
+    ``half_width`` [m] each side of the path from the ego to the line.
+
+    The walls are straight lines along the line's approach direction, through the whole plane.
+    On a straight approach the path runs along the line's centre and they span the lane, as in
+    the paper. When the light stands after a turn, or across a lane change, the path crosses
+    them: spanning only the line's lane, they put the ego metres outside, in their
+    tangent-continued region, where F_TL is worth millions and pushes it on at full throttle,
+    blind to the car it follows through the turn. So they are moved out to enclose the whole
+    way to the line, and close in as the ego comes onto its approach (continuously: a wall
+    that jumped in would yank the ego across its lane).
+    """
+    s = np.linspace(s0, max(line_s, s0), STOP_LINE_SAMPLES)
+    xy = np.atleast_2d(path.position(s))
+    px, py, phi = (float(v) for v in stop_line)
+    lateral = -(xy[:, 0] - px) * np.sin(phi) + (xy[:, 1] - py) * np.cos(phi)
+    return (max(float(np.max(lateral)), 0.0) + half_width,
+            min(float(np.min(lateral)), 0.0) - half_width)
 
 
 def virtual_stop_line(path: ReferencePath, line_s: float) -> np.ndarray:

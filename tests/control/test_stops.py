@@ -1,0 +1,83 @@
+"""Where the ego stops (``control.stops``): the TL field's parameters for a light ahead."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from udmc_testing import DATA, EGO, carla_town_missing
+
+from udmc_sumo.control.stops import light_to_stop_for, light_walls
+from udmc_sumo.drivers import make_driver
+from udmc_sumo.experiments.episode import load_network, run_episode
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import LightState, TrafficLight
+from udmc_sumo.scenario import load_scenario
+
+HALF_WIDTH = 1.75
+
+
+@pytest.fixture(scope="module")
+def sig_inter() -> tuple[ReferencePath, np.ndarray]:
+    """sig_inter's path (north on the south arm, left through the crossing, west) and the stop
+    line of its light, as the Observation gives it."""
+    network = load_network(load_scenario("sig_inter"))
+    start, heading, goal = EGO["sig_inter"]
+    path = ReferencePath.from_route(network, network.route(start, goal, start_heading=heading))
+    entry, _, _ = path.junction_spans[0]
+    approach = path.lane_at(entry - 1.0).id
+    sl = next(sl for sl in network.stop_lines if sl.lane_id == approach)
+    return path, np.array([sl.xy[0], sl.xy[1], sl.heading])
+
+
+def line_at(path: ReferencePath, s: float) -> np.ndarray:
+    x, y = path.position(s)
+    return np.array([x, y, float(path.heading_at(s))])
+
+
+def red(line: np.ndarray, distance: float) -> TrafficLight:
+    return TrafficLight(tls_id="t", link_index=0, state=LightState.RED, distance=distance,
+                        stop_line=line)
+
+
+def test_walls_span_the_lane_on_a_straight_way_to_the_line(sig_inter) -> None:
+    path, line = sig_inter
+    line_s, _ = path.local_coordinates(line[:2])
+    left, right = light_walls(path, line_s - 40.0, line_s, line, HALF_WIDTH)
+    assert left == pytest.approx(HALF_WIDTH, abs=0.1)
+    assert right == pytest.approx(-HALF_WIDTH, abs=0.1)
+    stop = light_to_stop_for([red(line, 37.0)], path, line_s - 40.0, 5.0, HALF_WIDTH, 3.0)
+    assert stop is not None and stop.tl[4:].tolist() == [left, right]
+    assert abs(stop.line_s - line_s) < 0.5
+
+
+def test_walls_enclose_the_turn_before_the_line_and_close_in_after_it(sig_inter) -> None:
+    # A light 15 m past the left turn: from inside the turn the ego's way to it comes from
+    # metres to the line's left, and its walls must leave that way a lane wide; they close in
+    # steadily as the ego comes out of the turn, and span the lane once the way is straight.
+    path, _ = sig_inter
+    entry, exit_s, _ = path.junction_spans[0]
+    line_s = exit_s + 15.0
+    line = line_at(path, line_s)
+    assert abs(math.remainder(float(path.heading_at(entry)) - line[2], math.tau)) > 1.0
+    s0 = np.linspace(entry, exit_s + 2.0, 12)
+    walls = np.array([light_walls(path, s, line_s, line, HALF_WIDTH) for s in s0])
+    assert walls[0, 1] == pytest.approx(-HALF_WIDTH, abs=0.1)
+    assert walls[0, 0] > 5.0 + HALF_WIDTH  # the turn comes from the left of the west arm
+    assert np.all(np.diff(walls[:, 0]) <= 1e-9)  # closing in, never jumping out
+    assert walls[-1, 0] == pytest.approx(HALF_WIDTH, abs=0.1)
+    stop = light_to_stop_for([red(line, line_s - entry)], path, entry, 5.0, HALF_WIDTH, 3.0)
+    assert stop is not None and stop.tl[4] == walls[0, 0]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
+                    reason=str(carla_town_missing("Town10HD")))
+def test_a_red_light_after_a_turn_does_not_push_the_ego_into_its_leader() -> None:
+    result = run_episode(load_scenario(DATA / "town10hd_light_after_turn.toml"),
+                         make_driver("udmc"))
+    s, steps = result.summary, result.steps
+    assert (s["collisions"], s["rule_violations"]) == (0, 0), s["events"]
+    assert steps["lane_id"].iloc[-1] == "-9_3"  # through the turn, waiting at the red line
+    assert steps["pf_F_TL"].max() < 1e6  # never deep in the walls' tangent region
