@@ -99,6 +99,20 @@ def test_right_of_way_makes_the_ego_wait_for_an_oncoming_car(context) -> None:
     assert off._choose_stop(obs, off._observe(obs)) is None
 
 
+def test_standing_vehicle_stop_puts_a_stop_line_before_a_car_across_the_way(context) -> None:
+    on, off = driver(context), driver(context, standing_vehicle_stop=None)
+    s0 = 20.0
+    ego = ego_at(on, s0, 8.0)
+    # Standing at 40 degrees, its centre 2.6 m right of the path, its nose in the ego's lane.
+    h = float(on.path.heading_at(s0 + 25.0))
+    xy = on.path.position(s0 + 25.0) + 2.6 * np.array([math.sin(h), -math.cos(h)])
+    across = agent("c", AgentKind.VEHICLE, xy, h + math.radians(40.0), 0.0)
+    obs = Observation(step=0, time=0.0, ego=ego, agents=(across,))
+    stop = on._choose_stop(obs, on._observe(obs))
+    assert stop is not None and stop.s is not None and s0 < stop.s < s0 + 25.0
+    assert off._choose_stop(obs, off._observe(obs)) is None
+
+
 def test_ignore_followers_drops_the_car_behind_in_the_lane(context) -> None:
     on, off = driver(context), driver(context, ignore_followers=False)
     s0 = 40.0
@@ -177,4 +191,5 @@ def test_paper_rules_switch_every_rule_off() -> None:
     assert not paper.red_light_stop and not paper.ignore_followers
     assert paper.pedestrian_stop is paper.right_of_way is paper.overtake_bias is None
     assert paper.wheel_nr is None and not paper.bumper_ttc and not paper.curve_speed_cap
+    assert paper.standing_vehicle_stop is None
     assert replace(paper, bumper_ttc=True).bumper_ttc

@@ -36,6 +36,7 @@ from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
+from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.control.stops import Stop, light_to_stop_for, nearest_stop, virtual_stop_line
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
@@ -207,11 +208,22 @@ class UDMCDriver:
         s0, v0 = pose.s, float(obs.ego[3])
         light = light_to_stop_for(obs.lights, self.path, s0, v0, pose.half_width,
                                   cfg.yellow_decel)
+        # A standing vehicle in the ego's way may stand before the red line (queued or
+        # waiting across the junction): the nearer stop counts.
+        standing: Stop | None = None
+        if rules.standing_vehicle_stop is not None:
+            line_s = standing_vehicle_line(self.path, obs.vehicles(), s0,
+                                           0.5 * self.context.vehicle.width, front,
+                                           rules.standing_vehicle_stop)
+            if line_s is not None:
+                standing = Stop(virtual_stop_line(self.path, line_s),
+                                red_light_stop_s(line_s, s0, front, cfg.stop_margin))
         if light is not None and rules.red_light_stop:
-            return Stop(light.tl, red_light_stop_s(light.line_s, s0, front, cfg.stop_margin))
+            return nearest_stop([standing, Stop(light.tl, red_light_stop_s(
+                light.line_s, s0, front, cfg.stop_margin))])
         # A pedestrian in the ego's way, or a junction it must give way at, is a red light
         # for it: same field, same stop; the nearer one counts.
-        candidates: list[Stop | None] = []
+        candidates: list[Stop | None] = [standing]
         if rules.pedestrian_stop is not None:
             ped = pedestrian_stop(self.path, obs.persons(), obs.ego, s0, pose.half_width,
                                   cfg.pedestrian_radius, front, cfg.stop_margin,

@@ -8,13 +8,14 @@ from dataclasses import dataclass, field, fields
 from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
 from udmc_sumo.control.rules.pedestrian_stop import PedestrianStopConfig
 from udmc_sumo.control.rules.right_of_way import RightOfWayConfig
+from udmc_sumo.control.rules.standing_vehicle_stop import StandingVehicleStopConfig
 from udmc_sumo.control.rules.wheel_nr import WheelNrConfig
 
 _KINDS: dict[str, type] = {
     "red_light_stop": bool, "pedestrian_stop": PedestrianStopConfig,
     "right_of_way": RightOfWayConfig, "ignore_followers": bool,
     "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
-    "curve_speed_cap": bool,
+    "curve_speed_cap": bool, "standing_vehicle_stop": StandingVehicleStopConfig,
 }
 
 
@@ -36,6 +37,10 @@ class RulesConfig:
     """TTC from the ego's front to the leader's rear, not between centres (``bumper_ttc``)."""
     curve_speed_cap: bool = True
     """The desired speed is capped by the curvature ahead (``curve_speed_cap``)."""
+    standing_vehicle_stop: StandingVehicleStopConfig | None = field(
+        default_factory=StandingVehicleStopConfig)
+    """A virtual stop line before a standing vehicle in the ego's way
+    (``standing_vehicle_stop``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -51,4 +56,4 @@ class RulesConfig:
         """Every rule off: the controller of the paper."""
         return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
                    ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
-                   curve_speed_cap=False)
+                   curve_speed_cap=False, standing_vehicle_stop=None)

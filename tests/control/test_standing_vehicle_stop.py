@@ -1,0 +1,95 @@
+"""The standing vehicle stop line (``control.rules.standing_vehicle_stop``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from udmc_testing import DATA, EGO, carla_town_missing
+
+from udmc_sumo.control.rules.standing_vehicle_stop import (
+    StandingVehicleStopConfig,
+    outline,
+    standing_vehicle_line,
+)
+from udmc_sumo.drivers import make_driver
+from udmc_sumo.experiments.episode import load_network, run_episode
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import Agent, AgentKind
+from udmc_sumo.scenario import load_scenario
+
+CONFIG = StandingVehicleStopConfig()
+EGO_HALF_WIDTH, EGO_HALF_LENGTH = 0.925, 2.345
+S0 = 10.0
+
+
+@pytest.fixture(scope="module")
+def path() -> ReferencePath:
+    network = load_network(load_scenario("sig_inter"))
+    start, heading, goal = EGO["sig_inter"]
+    return ReferencePath.from_route(network, network.route(start, goal, start_heading=heading))
+
+
+def car(path: ReferencePath, s: float, right: float, angle_deg: float, speed: float) -> Agent:
+    """A 5 x 1.8 m car centred ``right`` [m] right of the path at ``s``, turned ``angle_deg``
+    to the path's left."""
+    h = float(path.heading_at(s))
+    xy = path.position(s) + right * np.array([math.sin(h), -math.cos(h)])
+    yaw = h + math.radians(angle_deg)
+    v = speed * np.array([math.cos(yaw), math.sin(yaw)])
+    return Agent(id="c", kind=AgentKind.VEHICLE, pose=np.array([*xy, yaw]), velocity=v,
+                 speed=speed, accel=0.0, length=5.0, width=1.8,
+                 history=np.tile([*xy, yaw, *v], (15, 1)))
+
+
+def line(path: ReferencePath, *vehicles: Agent) -> float | None:
+    return standing_vehicle_line(path, vehicles, S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG)
+
+
+def test_outline_is_the_rectangle_of_the_car(path) -> None:
+    pts = outline(car(path, 30.0, 0.0, 0.0, 0.0))
+    s, d = zip(*(path.local_coordinates(p, s_hint=30.0) for p in pts), strict=True)
+    assert min(s) == pytest.approx(27.5, abs=0.05) and max(s) == pytest.approx(32.5, abs=0.05)
+    assert min(d) == pytest.approx(-0.9, abs=0.05) and max(d) == pytest.approx(0.9, abs=0.05)
+
+
+def test_a_car_standing_across_the_way_gets_a_line_before_its_nose(path) -> None:
+    across = car(path, 35.0, 2.6, 40.0, 0.0)
+    nose = min(path.local_coordinates(p, s_hint=35.0)[0] for p in outline(across)
+               if abs(path.local_coordinates(p, s_hint=35.0)[1])
+               < EGO_HALF_WIDTH + CONFIG.clearance)
+    assert line(path, across) == pytest.approx(nose - CONFIG.gap, abs=1e-9)
+
+
+def test_a_parked_car_beside_the_way_a_moving_one_or_one_too_close_get_none(path) -> None:
+    assert line(path, car(path, 35.0, 3.5, 0.0, 0.0)) is None  # the next lane over
+    assert line(path, car(path, 35.0, 2.6, 40.0, 3.0)) is None  # moving: F_VE, F_TTC
+    assert line(path, car(path, S0 + EGO_HALF_LENGTH + 2.0, 0.0, 90.0, 0.0)) is None  # too late
+    assert line(path, car(path, S0 + 60.0, 0.0, 90.0, 0.0)) is None  # beyond the lookahead
+
+
+def test_a_car_standing_in_the_lane_is_left_to_the_ttc_field(path) -> None:
+    # The OCP may pass it in the next lane: a stop line would forbid that.
+    assert line(path, car(path, 30.0, 0.0, 0.0, 0.0)) is None
+    assert line(path, car(path, 30.0, 0.0, 90.0, 0.0)) is not None  # across the lane
+
+
+def test_the_nearest_standing_car_counts(path) -> None:
+    near, far = car(path, 30.0, 2.6, 40.0, 0.0), car(path, 45.0, 0.0, 90.0, 0.0)
+    assert line(path, far, near) == pytest.approx(line(path, near), abs=1e-9)
+    assert line(path, far) is not None and line(path, far) > line(path, near)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(carla_town_missing("Town04") is not None,
+                    reason=str(carla_town_missing("Town04")))
+def test_the_ego_waits_for_a_car_standing_across_its_way_in_a_junction() -> None:
+    result = run_episode(load_scenario(DATA / "town04_standing_in_junction.toml"),
+                         make_driver("udmc"))
+    s, steps = result.summary, result.steps
+    assert s["collisions"] == 0, s["events"]
+    at_junction = steps[steps["t"] > 22.0]  # it came there at 8 m/s, the car stood across
+    assert at_junction["clearance_vehicle_m"].min() > 1.0
+    assert at_junction["vx"].min() < 0.1  # and it waited
+    assert steps["progress_m"].max() > 150.0  # it drove, up to that junction

@@ -1,0 +1,93 @@
+"""Standing vehicle stop line: the ego stops before a standing vehicle whose body is in its way.
+
+Not in the paper. There F_VE (eq. 19) and F_TTC (eqs. 20-21) alone keep the ego off other
+vehicles; F_VE is felt over the 0.5 s horizon, 4 m at 8 m/s, too late to stop, and F_TTC acts on
+the leader only, a vehicle whose centre is in the ego's lane heading its way. A car standing at
+an angle inside a junction (waiting to turn across, its nose in the ego's lane, its centre
+beside it) is neither: on a Town04 route the ego drove into one at 5 m/s, braking only when
+F_VE rose in the last metres. Here a vehicle standing on the path ahead, by its footprint, not
+its centre, puts a virtual stop line ``gap`` before its nearest point in the ego's way: the TL
+field switches on there and the reference stops, as for a red light or a pedestrian. A car
+standing in the ego's lane, heading its way, is left to F_TTC: the ego may pass it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from udmc_sumo.checks import check_positive
+from udmc_sumo.control.agent_slots import LEADER_LANE_MARGIN, LEADER_SAME_WAY_COS
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import Agent
+
+_OUTLINE = np.array([(u, v) for u in (-0.5, 0.0, 0.5) for v in (-0.5, 0.5)]
+                    + [(-0.5, 0.0), (0.5, 0.0)])
+"""Points of a vehicle's rectangle, in units of its length (first) and width: corners, side
+midpoints and the middles of its ends."""
+
+
+@dataclass(frozen=True)
+class StandingVehicleStopConfig:
+    max_speed: float = 0.5
+    """Vehicles slower than this are standing [m/s]."""
+    clearance: float = 0.4
+    """A standing vehicle's body within the ego's half width plus this of the path is in the
+    ego's way [m]."""
+    gap: float = 2.0
+    """Distance kept between the ego's front and the standing vehicle's body [m]."""
+    lookahead: float = 40.0
+    """Standing vehicles are looked for this far along the path ahead [m]."""
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("max_speed", "gap", "lookahead"), ("clearance",))
+
+
+def outline(vehicle: Agent) -> np.ndarray:
+    """(8, 2) points of the vehicle's rectangle in the map frame [m]."""
+    x, y, yaw = (float(v) for v in vehicle.pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    u = _OUTLINE[:, 0] * vehicle.length
+    v = _OUTLINE[:, 1] * vehicle.width
+    return np.stack([x + c * u - s * v, y + s * u + c * v], axis=1)
+
+
+def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: float,
+                          ego_half_width: float, half_length: float,
+                          config: StandingVehicleStopConfig) -> float | None:
+    """Path position of the virtual stop line before the nearest standing vehicle in the ego's
+    way ahead (the ego's centre at ``s0``, ``half_length`` [m] to its front), or ``None`` when
+    there is none or when it is too late to stop before it."""
+    corridor = ego_half_width + config.clearance
+    front = s0 + half_length
+    best: float | None = None
+    for a in vehicles:
+        if a.speed >= config.max_speed or _leader_like(path, a, s0, config.lookahead):
+            continue
+        for xy in outline(a):
+            sp, _ = path.local_coordinates(xy, s_hint=s0, window=config.lookahead)
+            if not front < sp <= front + config.lookahead or (best is not None and sp >= best):
+                continue
+            # The distance to the path point, not the lateral coordinate: a point beyond the
+            # search window projects onto its end with any lateral coordinate.
+            if math.dist(xy, path.position(sp)) < corridor:
+                best = sp
+    if best is None:
+        return None
+    line_s = best - config.gap
+    if line_s <= front:
+        return None  # too late to stop before it: F_VE and F_TTC must keep the distance
+    return line_s
+
+
+def _leader_like(path: ReferencePath, vehicle: Agent, s0: float, window: float) -> bool:
+    """Is the vehicle's centre in the ego's lane, heading its way (``agent_slots.leader_index``'s
+    test)? Such a car gets F_TTC, and the OCP decides between stopping behind it and passing it
+    in the next lane (Multi-lane ACC's standing cars); a stop line would forbid the pass."""
+    s, d = path.local_coordinates(vehicle.pose[:2], s_hint=s0, window=window)
+    return (abs(d) <= 0.5 * float(path.lane_at(s).width) + LEADER_LANE_MARGIN
+            and math.cos(float(vehicle.pose[2]) - float(path.heading_at(s)))
+            >= LEADER_SAME_WAY_COS)
