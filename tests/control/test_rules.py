@@ -191,5 +191,5 @@ def test_paper_rules_switch_every_rule_off() -> None:
     assert not paper.red_light_stop and not paper.ignore_followers
     assert paper.pedestrian_stop is paper.right_of_way is paper.overtake_bias is None
     assert paper.wheel_nr is None and not paper.bumper_ttc and not paper.curve_speed_cap
-    assert paper.standing_vehicle_stop is None
+    assert paper.standing_vehicle_stop is paper.junction_approach is None
     assert replace(paper, bumper_ttc=True).bumper_ttc

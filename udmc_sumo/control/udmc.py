@@ -33,6 +33,7 @@ from udmc_sumo.control.ocp import OcpConfig, UdmcOcp, shift_guess
 from udmc_sumo.control.reference import SpeedProfileConfig, speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
+from udmc_sumo.control.rules.junction_approach import lock_approach
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
@@ -266,8 +267,12 @@ class UDMCDriver:
             values["tl"] = stop.tl
         values["u_prev"] = self._u_prev
         values["line_offset"] = lines.offset
-        values["line_nr"] = (lines.kind == 2).astype(float)
-        values["line_cr"] = (lines.kind == 1).astype(float)
+        kind = lines.kind
+        if cfg.rules.junction_approach is not None:
+            kind = lock_approach(self.path, s_steps, kind, pose.r, pose.half_width,
+                                 cfg.rules.junction_approach)
+        values["line_nr"] = (kind == 2).astype(float)
+        values["line_cr"] = (kind == 1).astype(float)
         return values
 
     def _reference(self, s_steps: np.ndarray, ego_yaw: float, stop_s: float | None

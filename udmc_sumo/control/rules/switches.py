@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 
+from udmc_sumo.control.rules.junction_approach import JunctionApproachConfig
 from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
 from udmc_sumo.control.rules.pedestrian_stop import PedestrianStopConfig
 from udmc_sumo.control.rules.right_of_way import RightOfWayConfig
@@ -16,6 +17,7 @@ _KINDS: dict[str, type] = {
     "right_of_way": RightOfWayConfig, "ignore_followers": bool,
     "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
     "curve_speed_cap": bool, "standing_vehicle_stop": StandingVehicleStopConfig,
+    "junction_approach": JunctionApproachConfig,
 }
 
 
@@ -41,6 +43,9 @@ class RulesConfig:
         default_factory=StandingVehicleStopConfig)
     """A virtual stop line before a standing vehicle in the ego's way
     (``standing_vehicle_stop``)."""
+    junction_approach: JunctionApproachConfig | None = field(
+        default_factory=JunctionApproachConfig)
+    """No lane change in the last metres before a junction (``junction_approach``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -56,4 +61,5 @@ class RulesConfig:
         """Every rule off: the controller of the paper."""
         return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
                    ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
-                   curve_speed_cap=False, standing_vehicle_stop=None)
+                   curve_speed_cap=False, standing_vehicle_stop=None,
+                   junction_approach=None)
