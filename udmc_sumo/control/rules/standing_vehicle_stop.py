@@ -64,8 +64,16 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
     corridor = ego_half_width + config.clearance
     front = s0 + half_length
     best: float | None = None
+    here = path.position(s0)
     for a in vehicles:
-        if a.speed >= config.max_speed or _leader_like(path, a, s0, config.lookahead):
+        if a.speed >= config.max_speed:
+            continue
+        reach = 0.5 * math.hypot(a.length, a.width)  # from its centre to a corner
+        if math.dist(a.pose[:2], here) > half_length + config.lookahead + reach:
+            continue  # cheap: in a jam most standing cars are far off the path ahead
+        sc, dc = path.local_coordinates(a.pose[:2], s_hint=s0, window=config.lookahead)
+        if (abs(dc) > corridor + reach and math.dist(a.pose[:2], path.position(sc))
+                > corridor + reach) or _leader_like(path, a, sc, dc):
             continue
         for xy in outline(a):
             sp, _ = path.local_coordinates(xy, s_hint=s0, window=config.lookahead)
@@ -83,11 +91,11 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
     return line_s
 
 
-def _leader_like(path: ReferencePath, vehicle: Agent, s0: float, window: float) -> bool:
-    """Is the vehicle's centre in the ego's lane, heading its way (``agent_slots.leader_index``'s
-    test)? Such a car gets F_TTC, and the OCP decides between stopping behind it and passing it
-    in the next lane (Multi-lane ACC's standing cars); a stop line would forbid the pass."""
-    s, d = path.local_coordinates(vehicle.pose[:2], s_hint=s0, window=window)
+def _leader_like(path: ReferencePath, vehicle: Agent, s: float, d: float) -> bool:
+    """Is the vehicle's centre (path coordinates ``s``, ``d``) in the ego's lane, heading its
+    way (``agent_slots.leader_index``'s test)? Such a car gets F_TTC, and the OCP decides
+    between stopping behind it and passing it in the next lane (Multi-lane ACC's standing cars);
+    a stop line would forbid the pass."""
     return (abs(d) <= 0.5 * float(path.lane_at(s).width) + LEADER_LANE_MARGIN
             and math.cos(float(vehicle.pose[2]) - float(path.heading_at(s)))
             >= LEADER_SAME_WAY_COS)
