@@ -33,6 +33,14 @@ def carla_town(name: str) -> Path | None:
     return next((d / "carla" / f"{name}.xodr" for d in data_dirs()
                  if (d / "carla" / f"{name}.xodr").is_file()), None)
 
+
+def carla_town_missing(town: str) -> str | None:
+    """Why a test that needs CARLA's ``town`` map (e.g. ``"Town10HD"``) skips, or None when the
+    map is in the shared data."""
+    if any((d / "carla" / f"{town}.xodr").is_file() for d in data_dirs()):
+        return None
+    return f"CARLA {town}.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA"
+
 MINIMAL_SCENARIO = """
 name = "t"
 network = "ml_acc"

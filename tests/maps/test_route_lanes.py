@@ -8,7 +8,7 @@ import logging
 import math
 
 import pytest
-from udmc_testing import carla_town
+from udmc_testing import carla_town, carla_town_missing
 
 from udmc_sumo.maps.carla_frame import carla_to_map
 from udmc_sumo.maps.lane_graph import LaneGraph
@@ -54,7 +54,7 @@ def test_a_turn_reached_over_short_edges_changes_lanes_on_them(
     edges between, too short for a 10 m lane change (a random benchmark route)."""
     town = carla_town("Town10HD")
     if town is None:
-        pytest.skip("CARLA Town10HD.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA")
+        pytest.skip(carla_town_missing("Town10HD"))
     net = RoadNetwork.load(convert(town, tmp_path_factory.mktemp("town10")))
     pts = [carla_to_map(101.535, -33.558, 74.876, net.net_offset),
            carla_to_map(-26.147, 140.556, 0.344, net.net_offset)]
@@ -73,7 +73,7 @@ def test_three_lanes_over_before_a_split_fit_in_56_m(tmp_path_factory,
     the route takes (a random benchmark route): three brisk changes, not the other branch."""
     town = carla_town("Town04")
     if town is None:
-        pytest.skip("CARLA Town04.xodr not found in ../shared/data/carla or $UDMC_SUMO_DATA")
+        pytest.skip(carla_town_missing("Town04"))
     net = RoadNetwork.load(convert(town, tmp_path_factory.mktemp("town04")))
     pts = [carla_to_map(-75.153, 383.879, -36.646, net.net_offset),
            carla_to_map(360.035, 113.804, -42.614, net.net_offset)]
