@@ -76,8 +76,8 @@ def resolve_town(text: str) -> Path:
                      f"({names})")
 
 
-def build_benchmark(args: argparse.Namespace) -> tuple[Any, Any]:
-    """The benchmark the arguments ask for, and its town's network."""
+def build_benchmark(args: argparse.Namespace) -> Any:
+    """The benchmark the arguments ask for (its routes snapped and planned)."""
     from udmc_sumo.cli.variants import parse_variant
     from udmc_sumo.experiments.benchmark import Benchmark, file_routes
     from udmc_sumo.experiments.route_trials import RouteTraffic, load_town
@@ -115,7 +115,7 @@ def build_benchmark(args: argparse.Namespace) -> tuple[Any, Any]:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return Benchmark(town=town, specs=tuple(specs), routes=tuple(planned), variants=variants,
-                     seed=args.seed, traffic=traffic, source=source), network
+                     seed=args.seed, traffic=traffic, source=source)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -123,7 +123,7 @@ def command(args: argparse.Namespace) -> int:
     from udmc_sumo.experiments.benchmark import write_results, write_routes_xml
     from udmc_sumo.viz.index import write_index
 
-    bench, _ = build_benchmark(args)
+    bench = build_benchmark(args)
     args.out.mkdir(parents=True, exist_ok=True)
     written = [write_routes_xml(bench, args.out)]
     snaps = [d for r in bench.routes for d in r.snap_distances]

@@ -140,7 +140,7 @@ def _score(record: dict[str, Any], route: PlannedRoute) -> RouteScore:
     s = record["score"]
     return RouteScore(s["route_id"], s["length_m"], s["route_completion"],
                       s["infraction_penalty"], s["driving_score"], EndReason(s["end_reason"]),
-                      tuple(Infraction(**{**i, "kind": i["kind"]}) for i in s["infractions"]),
+                      tuple(Infraction(**i) for i in s["infractions"]),
                       s.get("error", ""))
 
 

@@ -10,7 +10,6 @@ the route does. ``run_route`` is the run: the episode with the route's end condi
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -21,6 +20,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from udmc_sumo.driver import Driver
+from udmc_sumo.experiments.trials import check_count, record_key
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.route_file import PlannedRoute, RouteSpec, RouteWaypoint
 from udmc_sumo.metrics.leaderboard import EndReason, RouteScore, error_route, score_route
@@ -47,13 +47,8 @@ class RouteTraffic:
     """Random pedestrians on the sidewalks within the spawn range of the route's start."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.vehicles, bool) or not isinstance(self.vehicles, int) \
-                or not 0 <= self.vehicles <= 1000:
-            raise ValueError(f"vehicles must be an integer in [0, 1000], got {self.vehicles!r}")
-        if isinstance(self.pedestrians, bool) or not isinstance(self.pedestrians, int) \
-                or not 0 <= self.pedestrians <= 1000:
-            raise ValueError(f"pedestrians must be an integer in [0, 1000], got "
-                             f"{self.pedestrians!r}")
+        check_count(self, "vehicles")
+        check_count(self, "pedestrians")
         if not (0 <= self.spawn_min_m < self.spawn_max_m and math.isfinite(self.spawn_max_m)):
             raise ValueError(f"spawn range {self.spawn_min_m:g} to {self.spawn_max_m:g} m: "
                              "needs 0 <= MIN < MAX")
@@ -91,8 +86,7 @@ class RouteTrial:
 
     @property
     def key(self) -> str:
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+        return record_key(self.to_dict())
 
     @property
     def run_name(self) -> str:

@@ -29,6 +29,24 @@ SUMMARY_KEYS = ("reached_goal", "end_reason", "travel_time_s", "sim_time_s", "co
 folder)."""
 
 
+MAX_COUNT = 1000
+"""Most random vehicles (or pedestrians) a trial may ask for."""
+
+
+def check_count(owner: object, name: str) -> None:
+    """ValueError unless ``owner.name`` is an integer in ``[0, MAX_COUNT]``."""
+    value = getattr(owner, name)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_COUNT:
+        raise ValueError(f"{type(owner).__name__}.{name} must be an integer in "
+                         f"[0, {MAX_COUNT}], got {value!r}")
+
+
+def record_key(data: dict[str, Any]) -> str:
+    """The store's key of a trial: a hash of its canonical JSON (``to_dict``)."""
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class TrafficOverride:
     """Random traffic replacing the scenario's own ``[traffic]`` (``None``: keep its value)."""
@@ -43,11 +61,8 @@ class TrafficOverride:
         given = [n for n in ("spawn_min_m", "spawn_max_m") if getattr(self, n) is not None]
         check_positive(self, (), allow_zero=given)
         for name in ("vehicles", "pedestrians"):
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                      or not 0 <= value <= 1000):
-                raise ValueError(f"TrafficOverride.{name} must be an integer in [0, 1000], "
-                                 f"got {value!r}")
+            if getattr(self, name) is not None:
+                check_count(self, name)
         if None not in (self.spawn_min_m, self.spawn_max_m) and \
                 self.spawn_min_m >= self.spawn_max_m:  # type: ignore[operator]
             raise ValueError(f"TrafficOverride: spawn_min_m {self.spawn_min_m} must be below "
@@ -86,8 +101,7 @@ class Trial:
         if data["traffic"]["pedestrians"] is None:
             # Trials stored before the field existed keep their keys, so a sweep resumes.
             del data["traffic"]["pedestrians"]
-        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+        return record_key(data)
 
     def run(self, run_dir: Path) -> dict[str, Any]:
         return run_trial(self, run_dir)
