@@ -65,14 +65,53 @@ def test_a_car_standing_across_the_way_gets_a_line_before_its_nose(path) -> None
 def test_a_parked_car_beside_the_way_a_moving_one_or_one_too_close_get_none(path) -> None:
     assert line(path, car(path, 35.0, 3.5, 0.0, 0.0)) is None  # the next lane over
     assert line(path, car(path, 35.0, 2.6, 40.0, 3.0)) is None  # moving: F_VE, F_TTC
-    assert line(path, car(path, S0 + EGO_HALF_LENGTH + 2.0, 0.0, 90.0, 0.0)) is None  # too late
     assert line(path, car(path, S0 + 60.0, 0.0, 90.0, 0.0)) is None  # beyond the lookahead
 
 
-def test_a_car_standing_in_the_lane_is_left_to_the_ttc_field(path) -> None:
+def test_closer_than_the_gap_a_line_stands_just_before_the_car_if_the_ego_can_stop(path) -> None:
+    close = car(path, S0 + EGO_HALF_LENGTH + 2.0, 0.0, 90.0, 0.0)  # its side 1.1 m ahead
+    nearest = S0 + EGO_HALF_LENGTH + 2.0 - 0.9
+    crept = standing_vehicle_line(path, [close], S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG,
+                                  v0=0.3)
+    assert crept == pytest.approx(nearest - CONFIG.min_gap, abs=0.05)
+    # At 8 m/s it is too late to stop there: F_VE and F_TTC must keep the distance.
+    assert standing_vehicle_line(path, [close], S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG,
+                                 v0=8.0) is None
+
+
+def test_a_car_standing_in_the_lane_is_left_to_the_ttc_field_where_it_may_be_passed(
+        path) -> None:
     # The OCP may pass it in the next lane: a stop line would forbid that.
     assert line(path, car(path, 30.0, 0.0, 0.0, 0.0)) is None
     assert line(path, car(path, 30.0, 0.0, 90.0, 0.0)) is not None  # across the lane
+
+
+def test_a_car_standing_in_the_lane_gets_a_line_in_a_junction_or_in_a_queue(path) -> None:
+    # sig_inter's path is on the junction's lanes from about 65 to 80 m: no lane changes.
+    assert path.in_junction(72.0) and not path.in_junction(30.0)
+    in_junction = car(path, 72.0, 0.0, 0.0, 0.0)
+    assert standing_vehicle_line(path, [in_junction], 45.0, EGO_HALF_WIDTH, EGO_HALF_LENGTH,
+                                 CONFIG) == pytest.approx(72.0 - 2.5 - CONFIG.gap, abs=0.3)
+    # Queued before a red light's line at 50 m: the ego stops behind it, not beside it.
+    queued = car(path, 30.0, 0.0, 0.0, 0.0)
+    assert line(path, queued) is None
+    assert standing_vehicle_line(path, [queued], S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG,
+                                 queue_end_s=50.0) == pytest.approx(27.5 - CONFIG.gap, abs=0.1)
+    assert standing_vehicle_line(path, [queued], S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG,
+                                 queue_end_s=20.0) is None  # beyond the light's line
+
+
+def test_a_car_standing_on_a_lane_with_no_neighbour_gets_a_line() -> None:
+    network = load_network(load_scenario("ml_acc"))
+    start, heading, goal = EGO["ml_acc"]
+    path = ReferencePath.from_route(network, network.route(start, goal, start_heading=heading))
+    one_lane, two_lanes = 410.0, 200.0  # after the junction, its exit road has one lane
+    assert network.left_of(path.lane_at(one_lane)) is None
+    assert network.right_of(path.lane_at(one_lane)) is None
+    for s, expected_line in ((one_lane, True), (two_lanes, False)):
+        got = standing_vehicle_line(path, [car(path, s, 0.0, 0.0, 0.0)], s - 20.0,
+                                    EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG, network=network)
+        assert (got is not None) is expected_line
 
 
 def test_the_nearest_standing_car_counts(path) -> None:

@@ -244,9 +244,12 @@ class UDMCDriver:
         # waiting across the junction): the nearer stop counts.
         standing: Stop | None = None
         if rules.standing_vehicle_stop is not None:
+            queue_end = None if light is None or not rules.red_light_stop else light.line_s
             line_s = standing_vehicle_line(self.path, obs.vehicles(), s0,
                                            0.5 * self.context.vehicle.width, front,
-                                           rules.standing_vehicle_stop)
+                                           rules.standing_vehicle_stop, v0=v0,
+                                           network=self.context.network,
+                                           queue_end_s=queue_end)
             if line_s is not None:
                 standing = Stop(virtual_stop_line(self.path, line_s),
                                 red_light_stop_s(line_s, s0, front, cfg.stop_margin))

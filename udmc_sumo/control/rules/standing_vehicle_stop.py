@@ -7,8 +7,15 @@ an angle inside a junction (waiting to turn across, its nose in the ego's lane, 
 beside it) is neither: on a Town04 route the ego drove into one at 5 m/s, braking only when
 F_VE rose in the last metres. Here a vehicle standing on the path ahead, by its footprint, not
 its centre, puts a virtual stop line ``gap`` before its nearest point in the ego's way: the TL
-field switches on there and the reference stops, as for a red light or a pedestrian. A car
-standing in the ego's lane, heading its way, is left to F_TTC: the ego may pass it.
+field switches on there and the reference stops, as for a red light or a pedestrian.
+
+A car standing in the ego's lane, heading its way, is left to F_TTC where the ego may pass it
+in the next lane. Where it may not, F_TTC and F_VE alone let the ego creep on: at walking pace
+the 0.5 s horizon sees 0.2 m of the road, the fields' pull there is smaller than the tracking
+cost's, and the gap closes by centimetres a second until contact (Town10HD, a car stuck in the
+junction ahead; a queue at a red light on a two-lane road). So that car gets the line too when
+it stands in a junction (no lane changes there), on a lane with no neighbour the ego may change
+to, or in the queue before a red light ahead (the ego stops behind a queue, not in it).
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import numpy as np
 
 from udmc_sumo.checks import check_positive
 from udmc_sumo.control.agent_slots import LEADER_LANE_MARGIN, LEADER_SAME_WAY_COS
+from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent
 
@@ -41,9 +49,17 @@ class StandingVehicleStopConfig:
     """Distance kept between the ego's front and the standing vehicle's body [m]."""
     lookahead: float = 40.0
     """Standing vehicles are looked for this far along the path ahead [m]."""
+    min_gap: float = 0.5
+    """Closer than ``gap`` already, the line stands this far before the vehicle, if the ego can
+    still stop there [m]."""
+    brake_decel: float = 4.0
+    """Deceleration for that late stop [m/s^2]."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("max_speed", "gap", "lookahead"), ("clearance",))
+        check_positive(self, ("max_speed", "gap", "lookahead", "min_gap", "brake_decel"),
+                       ("clearance",))
+        if self.min_gap > self.gap:
+            raise ValueError("min_gap must be at most gap")
 
 
 def outline(vehicle: Agent) -> np.ndarray:
@@ -57,10 +73,16 @@ def outline(vehicle: Agent) -> np.ndarray:
 
 def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: float,
                           ego_half_width: float, half_length: float,
-                          config: StandingVehicleStopConfig) -> float | None:
+                          config: StandingVehicleStopConfig, *, v0: float = 0.0,
+                          network: RoadNetwork | None = None,
+                          queue_end_s: float | None = None) -> float | None:
     """Path position of the virtual stop line before the nearest standing vehicle in the ego's
-    way ahead (the ego's centre at ``s0``, ``half_length`` [m] to its front), or ``None`` when
-    there is none or when it is too late to stop before it."""
+    way ahead (the ego's centre at ``s0``, ``half_length`` [m] to its front, speed ``v0``), or
+    ``None`` when there is none or when it is too late to stop before it.
+
+    ``network`` tells which lanes have a neighbour to pass a car in (without it, every lane
+    outside junctions has one); ``queue_end_s``: the stop line of a red light ahead, before
+    which cars in the ego's lane are queued for it."""
     corridor = ego_half_width + config.clearance
     front = s0 + half_length
     best: float | None = None
@@ -72,8 +94,10 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
         if math.dist(a.pose[:2], here) > half_length + config.lookahead + reach:
             continue  # cheap: in a jam most standing cars are far off the path ahead
         sc, dc = path.local_coordinates(a.pose[:2], s_hint=s0, window=config.lookahead)
-        if (abs(dc) > corridor + reach and math.dist(a.pose[:2], path.position(sc))
-                > corridor + reach) or _leader_like(path, a, sc, dc):
+        if abs(dc) > corridor + reach and math.dist(a.pose[:2], path.position(sc)) \
+                > corridor + reach:
+            continue
+        if _leader_like(path, a, sc, dc) and _passable(path, network, s0, sc, queue_end_s):
             continue
         for xy in outline(a):
             sp, _ = path.local_coordinates(xy, s_hint=s0, window=config.lookahead)
@@ -86,9 +110,14 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
     if best is None:
         return None
     line_s = best - config.gap
-    if line_s <= front:
-        return None  # too late to stop before it: F_VE and F_TTC must keep the distance
-    return line_s
+    if line_s > front:
+        return line_s
+    # Closer than the gap (crept up, or the car backed or turned into the way): still a line
+    # if the ego can stop before touching; else F_VE and F_TTC must keep the distance.
+    line_s = best - config.min_gap
+    if line_s - front > v0 * v0 / (2.0 * config.brake_decel):
+        return line_s
+    return None
 
 
 def _leader_like(path: ReferencePath, vehicle: Agent, s: float, d: float) -> bool:
@@ -99,3 +128,19 @@ def _leader_like(path: ReferencePath, vehicle: Agent, s: float, d: float) -> boo
     return (abs(d) <= 0.5 * float(path.lane_at(s).width) + LEADER_LANE_MARGIN
             and math.cos(float(vehicle.pose[2]) - float(path.heading_at(s)))
             >= LEADER_SAME_WAY_COS)
+
+
+def _passable(path: ReferencePath, network: RoadNetwork | None, s0: float, s: float,
+              queue_end_s: float | None) -> bool:
+    """May the ego (centre at ``s0``) pass a car standing in its lane at path position ``s``
+    in a neighbouring lane?"""
+    if queue_end_s is not None and s < queue_end_s:
+        return False
+    if path.in_junction(s) or path.in_junction(s0):
+        return False
+    if network is None:
+        return True
+    lane = path.lane_at(s)
+    left, right = network.left_of(lane), network.right_of(lane)
+    return ((left is not None and left.allows("passenger") and lane.can_change_left())
+            or (right is not None and right.allows("passenger") and lane.can_change_right()))
