@@ -59,4 +59,6 @@ def test_the_ego_does_not_pass_a_slow_car_just_before_a_bend() -> None:
     s, steps = result.summary, result.steps
     assert s["collisions"] == 0, s["events"]
     assert "-18_3" not in set(steps["lane_id"])  # it kept its lane behind the car
-    assert steps["progress_m"].max() > 150.0
+    # It drove up to the junction (there, since the lane-change gap rule let a fast car by
+    # first, it queues behind that car, which SUMO keeps standing at the junction's entry).
+    assert steps["progress_m"].max() > 130.0

@@ -35,6 +35,7 @@ from udmc_sumo.control.reference import SpeedProfileConfig, speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
+from udmc_sumo.control.rules.lane_change_gap import LaneChangeGate, held_reference
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
@@ -164,6 +165,8 @@ class UDMCDriver:
         self.path = ReferencePath.from_route(context.network, context.route)
         row = cfg.rules.right_of_way
         self.junctions = None if row is None else JunctionYield(self.path, context.network, row)
+        gap = cfg.rules.lane_change_gap
+        self.lane_gate = None if gap is None else LaneChangeGate(self.path, context.network, gap)
         self._s: float | None = None
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
@@ -291,6 +294,13 @@ class UDMCDriver:
                                    stop_s=stop_s)
         s_steps = s_steps[1:]
         values["ref"] = self._reference(s_steps, float(ego[2]), stop_s)
+        if self.lane_gate is not None:
+            front = 0.5 * self.context.vehicle.length
+            hold = self.lane_gate.hold(obs.time, self.context.dt, n, ego, pose.s,
+                                       obs.vehicles(), front)
+            if hold is not None:
+                values["ref"] = held_reference(values["ref"], hold, s_steps,
+                                               cfg.speed_profile.d_max)
         lines = horizon_lane_lines(self.path, self.context.network, s_steps,
                                    ocp.config.line_slots)
         fill_agent_slots(values, agents,

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 
 from udmc_sumo.control.rules.junction_approach import JunctionApproachConfig
+from udmc_sumo.control.rules.lane_change_gap import LaneChangeGapConfig
 from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
 from udmc_sumo.control.rules.pedestrian_stop import PedestrianStopConfig
 from udmc_sumo.control.rules.right_of_way import RightOfWayConfig
@@ -17,7 +18,7 @@ _KINDS: dict[str, type] = {
     "right_of_way": RightOfWayConfig, "ignore_followers": bool,
     "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
     "curve_speed_cap": bool, "standing_vehicle_stop": StandingVehicleStopConfig,
-    "junction_approach": JunctionApproachConfig,
+    "junction_approach": JunctionApproachConfig, "lane_change_gap": LaneChangeGapConfig,
 }
 
 
@@ -46,6 +47,8 @@ class RulesConfig:
     junction_approach: JunctionApproachConfig | None = field(
         default_factory=JunctionApproachConfig)
     """No lane change in the last metres before a junction (``junction_approach``)."""
+    lane_change_gap: LaneChangeGapConfig | None = field(default_factory=LaneChangeGapConfig)
+    """The path's lane changes wait for a gap in the target lane (``lane_change_gap``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -62,4 +65,4 @@ class RulesConfig:
         return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
                    ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
                    curve_speed_cap=False, standing_vehicle_stop=None,
-                   junction_approach=None)
+                   junction_approach=None, lane_change_gap=None)

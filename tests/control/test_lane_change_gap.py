@@ -1,0 +1,112 @@
+"""The path's lane changes wait for a gap in the target lane (``control.rules.lane_change_gap``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from udmc_testing import DATA, EGO, carla_town_missing
+
+from udmc_sumo.control.rules.lane_change_gap import (
+    LaneChangeGapConfig,
+    LaneChangeGate,
+    gap_is_safe,
+    held_reference,
+)
+from udmc_sumo.drivers import make_driver
+from udmc_sumo.experiments.episode import load_network, run_episode
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import Agent, AgentKind
+from udmc_sumo.scenario import load_scenario
+
+CONFIG = LaneChangeGapConfig()
+HALF_LENGTH = 2.345
+
+
+@pytest.fixture(scope="module")
+def ml_acc():
+    """ml_acc's path starts on lane -1_0 and changes left onto -1_1 over its first 40 m."""
+    network = load_network(load_scenario("ml_acc"))
+    start, heading, goal = EGO["ml_acc"]
+    path = ReferencePath.from_route(network, network.route(start, goal, start_heading=heading))
+    assert path.lane_change_spans[0][0] == 0.0
+    assert (path.lane_at(0.0).id, path.lane_at(45.0).id) == ("-1_0", "-1_1")
+    return network, path
+
+
+def car(network, lane_id: str, s: float, speed: float) -> Agent:
+    lane = network.lane(lane_id)
+    xy, yaw = np.array(lane.position(s)), float(lane.heading_at(s))
+    v = speed * np.array([math.cos(yaw), math.sin(yaw)])
+    return Agent(id="c", kind=AgentKind.VEHICLE, pose=np.array([*xy, yaw]), velocity=v,
+                 speed=speed, accel=0.0, length=5.0, width=1.8,
+                 history=np.tile([*xy, yaw, *v], (15, 1)), lane_id=lane_id)
+
+
+def ego_at(network, s: float, v: float) -> np.ndarray:
+    lane = network.lane("-1_0")
+    return np.array([*lane.position(s), float(lane.heading_at(s)), v, 0.0, 0.0])
+
+
+@pytest.mark.parametrize(("s", "speed", "safe"), [
+    (30.0 - 28.0, 15.0, False),  # a fast follower 28 m behind: it would run into the ego
+    (30.0 - 40.0, 5.0, True),  # a slow one further back
+    (30.0 + 1.0, 0.0, False),  # beside the ego
+    (30.0 + 15.0, 5.0, True),  # a leader with room
+])
+def test_the_gap_check_reads_followers_and_leaders_in_the_target_lane(ml_acc, s, speed,
+                                                                      safe) -> None:
+    network, _ = ml_acc
+    target = network.lane("-1_1")
+    assert gap_is_safe(target, network, [car(network, "-1_1", s, speed)],
+                       ego_at(network, 30.0, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG) is safe
+
+
+def test_a_car_in_another_lane_does_not_count(ml_acc) -> None:
+    network, _ = ml_acc
+    beside_in_own_lane = car(network, "-1_0", 31.0, 0.0)
+    assert gap_is_safe(network.lane("-1_1"), network, [beside_in_own_lane],
+                       ego_at(network, 30.0, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG)
+
+
+def test_without_a_gap_the_reference_stays_on_the_lane_and_returns_after(ml_acc) -> None:
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    ego = ego_at(network, 30.0, 5.0)
+    s0 = path.local_coordinates(ego[:2])[0]
+    follower = car(network, "-1_1", 2.0, 15.0)
+    assert gate.hold(0.0, 0.05, 10, ego, s0, [], HALF_LENGTH) is None  # free: the path
+    hold = gate.hold(0.0, 0.05, 10, ego, s0, [follower], HALF_LENGTH)
+    assert hold is not None and hold.lane.id == "-1_0" and np.all(hold.weight == 0.0)
+    s_steps = s0 + 0.25 * np.arange(1, 11) * 5.0
+    ref = np.column_stack([path.position(s_steps), path.heading_at(s_steps), np.full(10, 8.0)])
+    held = held_reference(ref, hold, s_steps, d_max=3.0)
+    source = network.lane("-1_0")
+    assert max(source.distance(p) for p in held[:, :2]) < 0.05
+    assert max(source.distance(p) for p in ref[:, :2]) > 0.5  # the path moves across
+    # The follower has gone by: back to the path over release_time, not at once.
+    later = gate.hold(1.0, 0.05, 10, ego, s0, [], HALF_LENGTH)
+    assert later is not None and 0.0 < later.weight[0] < later.weight[-1] < 1.0
+    assert gate.hold(1.0 + CONFIG.release_time, 0.05, 10, ego, s0, [], HALF_LENGTH) is None
+
+
+def test_once_across_the_ego_finishes_the_change(ml_acc) -> None:
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    lane = network.lane("-1_1")
+    ego = np.array([*lane.position(30.0, 0.8), float(lane.heading_at(30.0)), 5.0, 0.0, 0.0])
+    s0 = path.local_coordinates(ego[:2])[0]
+    assert gate.hold(0.0, 0.05, 10, ego, s0, [car(network, "-1_1", 2.0, 15.0)],
+                     HALF_LENGTH) is None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
+                    reason=str(carla_town_missing("Town10HD")))
+def test_the_ego_lets_a_fast_follower_by_before_it_changes_lanes() -> None:
+    result = run_episode(load_scenario(DATA / "town10hd_merge_before_fast_follower.toml"),
+                         make_driver("udmc"))
+    s = result.summary
+    assert s["collisions"] == 0, s["events"]
+    assert s["end_reason"] == "goal"

@@ -1,0 +1,205 @@
+"""Lane change gap: the path's lane change waits for a gap in the target lane.
+
+Not in the paper, whose reference path is given and whose fields see the other vehicles over
+the 0.5 s horizon only: a car coming up the target lane at 15 m/s is 7.5 m nearer at the
+horizon's end, so F_VE (eq. 19) rises when the ego is already half across, and F_TTC (eqs.
+20-21) looks ahead only. On Town10HD the ego, starting from rest, followed its path into the next
+lane in front of cars 25 to 30 m behind at 9 to 15 m/s, and was hit in the first 4 s.
+
+Here, while a lane change of the path lies ahead (or is under way and the ego's centre is still
+nearer its lane of origin), the vehicles in the target lane are checked as a driver checks the
+mirror: one behind must stay ``rear_time_gap`` (plus what it needs to brake to the ego's speed
+at ``safe_decel``) behind the ego's rear, one ahead ``front_time_gap`` ahead of its front.
+Without such a gap the reference is held on the lane of origin, its speed capped to stop at the
+lane's end, and once the gap opens it returns to the path over ``release_time``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from udmc_sumo.checks import check_positive
+from udmc_sumo.maps.lane import Lane
+from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.observation import Agent
+
+SAME_WAY_COS = math.cos(math.radians(45))
+"""A vehicle in the target lane counts when it heads within 45 deg of the lane."""
+
+
+@dataclass(frozen=True)
+class LaneChangeGapConfig:
+    lookahead_time: float = 3.0
+    """Lane changes starting within this time at the ego's speed are checked [s]."""
+    min_lookahead: float = 10.0
+    """... and within at least this distance [m]."""
+    rear_time_gap: float = 1.0
+    """Time gap a follower in the target lane keeps behind the ego [s]."""
+    front_time_gap: float = 0.5
+    """Time gap the ego keeps behind a leader in the target lane [s]."""
+    min_gap: float = 2.0
+    """Bumper gap kept on both sides, whatever the speeds [m]."""
+    safe_decel: float = 2.0
+    """The faster of the two brakes to the other's speed at this [m/s^2]."""
+    release_time: float = 3.0
+    """After a hold, the reference returns to the path over this time [s]."""
+    end_margin: float = 3.0
+    """While held, the ego's front stops this far before the end of its lane [m]."""
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("lookahead_time", "min_lookahead", "safe_decel", "release_time"),
+                       ("rear_time_gap", "front_time_gap", "min_gap", "end_margin"))
+
+
+@dataclass(frozen=True)
+class Hold:
+    """The lane the reference keeps to, how far it has returned to the path (0: on the lane,
+    1: on the path) at each horizon step, and where on the lane the ego's centre stops while
+    held [m along the lane]."""
+
+    lane: Lane
+    weight: np.ndarray
+    stop_s: float = math.inf
+
+
+@dataclass(frozen=True)
+class Gap:
+    """What the target lane offers: room or not, and the rear of the nearest vehicle ahead
+    of the ego in it [m along the lane] (``inf``: none), which a held ego stops behind."""
+
+    safe: bool
+    leader_rear: float = math.inf
+
+
+def gap_is_safe(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_xy: np.ndarray,
+                v0: float, half_length: float, config: LaneChangeGapConfig) -> bool:
+    """Is there room for the ego (centre ``ego_xy``, speed ``v0``, ``half_length`` [m] to its
+    bumpers) in ``lane``, among the vehicles on it or on the lanes leading into it?"""
+    return target_gap(lane, network, vehicles, ego_xy, v0, half_length, config).safe
+
+
+def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_xy: np.ndarray,
+               v0: float, half_length: float, config: LaneChangeGapConfig) -> Gap:
+    """``gap_is_safe``'s answer with the leader's rear in the lane."""
+    s_ego = lane.local_coordinates(ego_xy)[0]
+    behind_start = {lid: network.lane(lid).length for lid in network.incoming_lanes(lane.id)}
+    safe, leader_rear = True, math.inf
+    for a in vehicles:
+        if a.lane_id == lane.id:
+            s_a = lane.local_coordinates(a.pose[:2])[0]
+        elif a.lane_id in behind_start:
+            s_a = network.lane(a.lane_id).local_coordinates(a.pose[:2])[0] \
+                - behind_start[a.lane_id]
+        else:
+            continue
+        if math.cos(float(a.pose[2]) - float(lane.heading_at(max(s_a, 0.0)))) < SAME_WAY_COS:
+            continue
+        reach = half_length + 0.5 * a.length
+        if s_a <= s_ego:  # a follower: it must not run into the ego
+            gap = s_ego - s_a - reach
+            need = a.speed * config.rear_time_gap + _braking(a.speed, v0, config.safe_decel)
+        else:  # a leader: the ego must not run into it
+            gap = s_a - s_ego - reach
+            need = v0 * config.front_time_gap + _braking(v0, a.speed, config.safe_decel)
+            leader_rear = min(leader_rear, s_a - 0.5 * a.length)
+        if gap < config.min_gap + need:
+            safe = False
+    return Gap(safe=safe, leader_rear=leader_rear)
+
+
+def _braking(v_fast: float, v_slow: float, decel: float) -> float:
+    """Distance for ``v_fast`` to slow to ``v_slow`` at ``decel`` (0 if already slower) [m]."""
+    dv = max(v_fast - v_slow, 0.0)
+    return dv * (v_fast + v_slow) / (2.0 * decel) if dv > 0.0 else 0.0
+
+
+class LaneChangeGate:
+    """Holds the path's lane changes until the target lane has a gap (the module's rule); one
+    per episode: it remembers a hold to release it smoothly."""
+
+    def __init__(self, path: ReferencePath, network: RoadNetwork,
+                 config: LaneChangeGapConfig) -> None:
+        self.path, self.network, self.config = path, network, config
+        self._held: Lane | None = None
+        self._released_at: float | None = None
+        self._spans = [(a, b, path.lane_at(a), path.lane_at(b)) for a, b in path.lane_change_spans]
+
+    def hold(self, t: float, dt: float, n: int, ego: np.ndarray, s0: float,
+             vehicles: Iterable[Agent], half_length: float) -> Hold | None:
+        """The hold of this step (``None``: follow the path). ``t`` [s] is the time, ``dt``
+        and ``n`` the horizon's step and length, ``ego`` the ego's state, ``s0`` its path
+        position."""
+        cfg = self.config
+        lane = self._pending(ego, s0)
+        if lane is not None:
+            target = self._target(lane, s0)
+            gap = target_gap(target, self.network, vehicles, ego[:2], float(ego[3]),
+                             half_length, cfg)
+            if not gap.safe:
+                self._held, self._released_at = lane, None
+                # Stop at the lane's end, or behind the leader in the target lane (a queue
+                # there): alongside it the gap would never open.
+                stop = lane.length - cfg.end_margin - half_length
+                if math.isfinite(gap.leader_rear):
+                    rear_xy = target.position(gap.leader_rear)
+                    stop = min(stop, lane.local_coordinates(rear_xy)[0] - cfg.min_gap
+                               - half_length)
+                return Hold(lane=lane, weight=np.zeros(n), stop_s=stop)
+        if self._held is None:
+            return None
+        if self._released_at is None:
+            self._released_at = t
+        w = (t - self._released_at + dt * np.arange(1, n + 1)) / cfg.release_time
+        if w[0] >= 1.0:
+            self._held = self._released_at = None
+            return None
+        return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
+
+    def _pending(self, ego: np.ndarray, s0: float) -> Lane | None:
+        """The lane of origin of a lane change ahead that the ego has not made yet."""
+        reach = max(self.config.min_lookahead, self.config.lookahead_time * float(ego[3]))
+        for a, b, source, target in self._spans:
+            # A held change stays pending past its span while the ego is still on its lane.
+            if a > s0 + reach or (b <= s0 and source is not self._held):
+                continue
+            if source.is_internal or target.is_internal:
+                return None
+            if abs(target.local_coordinates(ego[:2])[1]) < abs(source.local_coordinates(
+                    ego[:2])[1]):
+                return None  # across already: finishing is safer than turning back
+            return source
+        return None
+
+    def _target(self, source: Lane, s0: float) -> Lane:
+        return next(t for a, b, s, t in self._spans
+                    if s is source and (b > s0 or s is self._held))
+
+
+def held_reference(ref: np.ndarray, hold: Hold, s_steps: np.ndarray, d_max: float
+                   ) -> np.ndarray:
+    """Reference rows ``[x, y, yaw, v]`` moved from the path onto the held lane by the hold's
+    weights; while held, they end at its stop and the speed is capped to stop there at
+    ``d_max`` [m/s^2]."""
+    lane = hold.lane
+    s_lane, _ = lane.local_coordinates_many(ref[:, :2])
+    # Points before the lane (still in the junction it starts at) stay on the path: the lane's
+    # frame extrapolates its first segment there, not the junction's curve.
+    weight = np.where(s_lane < 0.0, 1.0, hold.weight[: len(s_steps)])
+    held = weight <= 0.0
+    s_lane = np.clip(s_lane, 0.0, lane.length)
+    s_lane = np.where(held, np.minimum(s_lane, max(hold.stop_s, 0.0)), s_lane)
+    on_lane = lane.positions(s_lane)
+    w = weight[:, None]
+    out = ref.copy()
+    out[:, :2] = w * ref[:, :2] + (1.0 - w) * on_lane
+    yaw = np.asarray(lane.heading_at(s_lane), dtype=float)
+    yaw = ref[:, 2] + np.angle(np.exp(1j * (yaw - ref[:, 2])))  # the path's branch
+    out[:, 2] = w[:, 0] * ref[:, 2] + (1.0 - w[:, 0]) * yaw
+    room = np.maximum(min(hold.stop_s, lane.length) - s_lane, 0.0)
+    out[:, 3] = np.where(held, np.minimum(ref[:, 3], np.sqrt(2.0 * d_max * room)), ref[:, 3])
+    return out
