@@ -16,6 +16,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
 )
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
+from udmc_sumo.maps.lane_lines import lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent, AgentKind
 from udmc_sumo.scenario import load_scenario
@@ -81,9 +82,15 @@ def test_without_a_gap_the_reference_stays_on_the_lane_and_returns_after(ml_acc)
     assert hold is not None and hold.lane.id == "-1_0" and np.all(hold.weight == 0.0)
     s_steps = s0 + 0.25 * np.arange(1, 11) * 5.0
     ref = np.column_stack([path.position(s_steps), path.heading_at(s_steps), np.full(10, 8.0)])
-    held = held_reference(ref, hold, s_steps, d_max=3.0)
+    held, off_path = held_reference(ref, hold, s_steps, d_max=3.0)
+    assert off_path.all()
     source = network.lane("-1_0")
     assert max(source.distance(p) for p in held[:, :2]) < 0.05
+    # Its lines are the held lane's, in the held points' frames: the ego keeps to that lane.
+    offset, kind = lines_around(network, source, held[:, :2], held[:, 2], slots=4)
+    for row, kinds in zip(offset, kind, strict=True):
+        real = row[kinds > 0]
+        assert np.min(np.abs(real - 1.75)) < 0.05 and np.min(np.abs(real + 1.75)) < 0.05
     assert max(source.distance(p) for p in ref[:, :2]) > 0.5  # the path moves across
     # The follower has gone by: back to the path over release_time, not at once.
     later = gate.hold(1.0, 0.05, 10, ego, s0, [], HALF_LENGTH)

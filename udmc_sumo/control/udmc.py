@@ -43,6 +43,7 @@ from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.control.stops import Stop, light_to_stop_for, nearest_stop, virtual_stop_line
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
+from udmc_sumo.maps.lane_lines import lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Observation
 from udmc_sumo.prediction import PREDICTOR_NAMES
@@ -294,15 +295,21 @@ class UDMCDriver:
                                    stop_s=stop_s)
         s_steps = s_steps[1:]
         values["ref"] = self._reference(s_steps, float(ego[2]), stop_s)
+        lines = horizon_lane_lines(self.path, self.context.network, s_steps,
+                                   ocp.config.line_slots)
+        line_offset, kind = lines.offset, lines.kind
         if self.lane_gate is not None:
             front = 0.5 * self.context.vehicle.length
             hold = self.lane_gate.hold(obs.time, self.context.dt, n, ego, pose.s,
                                        obs.vehicles(), front)
             if hold is not None:
-                values["ref"] = held_reference(values["ref"], hold, s_steps,
-                                               cfg.speed_profile.d_max)
-        lines = horizon_lane_lines(self.path, self.context.network, s_steps,
-                                   ocp.config.line_slots)
+                values["ref"], off_path = held_reference(values["ref"], hold, s_steps,
+                                                         cfg.speed_profile.d_max)
+                line_offset, kind = line_offset.copy(), kind.copy()
+                ref = values["ref"][off_path]
+                line_offset[off_path], kind[off_path] = lines_around(
+                    self.context.network, hold.lane, ref[:, :2], ref[:, 2],
+                    ocp.config.line_slots)
         fill_agent_slots(values, agents,
                          lambda vehicles: leader_index(self.path, vehicles, pose.s,
                                                        cfg.leader_range),
@@ -316,8 +323,7 @@ class UDMCDriver:
         if stop is not None:
             values["tl"] = stop.tl
         values["u_prev"] = self._u_prev
-        values["line_offset"] = lines.offset
-        kind = lines.kind
+        values["line_offset"] = line_offset
         if cfg.rules.junction_approach is not None:
             kind = lock_approach(self.path, s_steps, kind, pose.r, pose.half_width,
                                  cfg.rules.junction_approach)

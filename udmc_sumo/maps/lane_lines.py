@@ -174,3 +174,24 @@ def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vcl
             out.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
             cur = nb
     return out
+
+
+def lines_around(network: RoadNetwork, lane: Lane, points: np.ndarray, headings: np.ndarray,
+                 slots: int, vclass: str = "passenger") -> tuple[np.ndarray, np.ndarray]:
+    """(offset, kind), each (n, slots), of the lines of ``lane`` and its same-direction
+    neighbours in the frames of reference points ``points`` (n, 2) with ``headings`` (n,), as
+    ``lane_lines`` gives them on a normal lane, without the lock before a turn: for a reference
+    held on a lane the path is leaving (``control.rules.lane_change_gap``)."""
+    n = len(points)
+    offset, kind = np.zeros((n, slots)), np.zeros((n, slots), dtype=np.int64)
+    for i in range(n):
+        p, hp = points[i], float(headings[i])
+        left, right, _ = _edges_in_path_frame(lane, p, hp)
+        lines = [(left, _line_kind(lane, "left", vclass)),
+                 (right, _line_kind(lane, "right", vclass))]
+        lines += _outer_lines(network, lane, p, hp, vclass)
+        lines = sorted(lines, key=lambda t: abs(t[0]))[:slots]
+        lines.sort(key=lambda t: -t[0])
+        for j, (off, k) in enumerate(lines):
+            offset[i, j], kind[i, j] = off, k
+    return offset, kind

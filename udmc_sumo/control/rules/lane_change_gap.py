@@ -181,10 +181,11 @@ class LaneChangeGate:
 
 
 def held_reference(ref: np.ndarray, hold: Hold, s_steps: np.ndarray, d_max: float
-                   ) -> np.ndarray:
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Reference rows ``[x, y, yaw, v]`` moved from the path onto the held lane by the hold's
-    weights; while held, they end at its stop and the speed is capped to stop there at
-    ``d_max`` [m/s^2]."""
+    weights (while held, they end at its stop and the speed is capped to stop there at
+    ``d_max`` [m/s^2]), and which rows are off the path: their lane lines must be the held
+    lane's (``maps.lane_lines.lines_around``), not the path's."""
     lane = hold.lane
     s_lane, _ = lane.local_coordinates_many(ref[:, :2])
     # Points before the lane (still in the junction it starts at) stay on the path: the lane's
@@ -202,4 +203,4 @@ def held_reference(ref: np.ndarray, hold: Hold, s_steps: np.ndarray, d_max: floa
     out[:, 2] = w[:, 0] * ref[:, 2] + (1.0 - w[:, 0]) * yaw
     room = np.maximum(min(hold.stop_s, lane.length) - s_lane, 0.0)
     out[:, 3] = np.where(held, np.minimum(ref[:, 3], np.sqrt(2.0 * d_max * room)), ref[:, 3])
-    return out
+    return out, weight < 1.0
