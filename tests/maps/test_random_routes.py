@@ -6,11 +6,13 @@ import itertools
 from pathlib import Path
 
 import pytest
+from udmc_testing import carla_town, carla_town_missing
 
+from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
-from udmc_sumo.maps.random_routes import draw_routes
-from udmc_sumo.maps.route_file import plan_route
+from udmc_sumo.maps.random_routes import SnappedWaypoint, draw_routes
+from udmc_sumo.maps.route_file import plan_route, plan_through, snap_waypoint
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 
@@ -77,3 +79,20 @@ def test_no_such_pair_is_a_clear_error(nets: dict[str, RoadNetwork]) -> None:
         draw_routes(nets["ml_acc"], 1, seed=0, min_length=600.0, max_length=200.0)
     with pytest.raises(ValueError, match="no driving lane open to tram"):
         draw_routes(nets["ml_acc"], 1, seed=0, vclass="tram")
+
+
+@pytest.mark.skipif(carla_town_missing("Town04") is not None,
+                    reason=str(carla_town_missing("Town04")))
+def test_every_route_drawn_keeps_to_its_lanes_from_the_start_lane() -> None:
+    """Town04: a start lane whose only way on leaves the route's lanes (it exits before the
+    route's next edge) made a route judged off route 5 s after its start; such draws are
+    drawn again."""
+    net = RoadNetwork.load(convert(carla_town("Town04")))
+    graph = LaneGraph.build(net)
+    trap = plan_through(net, "trap", "Town04", [
+        SnappedWaypoint(k, xy, h, snap_waypoint(net, xy, h, f"waypoint {k}"))
+        for k, (xy, h) in enumerate((((388.12, 85.89), -1.58), ((258.79, 287.32), None)))])
+    with pytest.raises(ValueError, match="none of the start lanes"):
+        graph.astar_route(trap.route, leave_route=False)
+    for r in draw_routes(net, 30, seed=1234, town="Town04"):
+        graph.astar_route(r.route, leave_route=False)  # raises if it must leave the route

@@ -272,7 +272,7 @@ class LaneGraph:
         goals = self._ends(goal_xy, None, "goal")
         return self._search(starts, goals, None, (start_xy, goal_xy))
 
-    def astar_route(self, route: Route) -> list[Waypoint]:
+    def astar_route(self, route: Route, leave_route: bool = True) -> list[Waypoint]:
         """Waypoint path along a ``RoadNetwork.route`` result: from its start lane and position
         to its goal lane and position, on its edges and the junction lanes between them (so the
         path and SUMO's route agree); lanes may change on the way.
@@ -284,7 +284,8 @@ class LaneGraph:
         they connect only across a line that forbids the change (a start in a turn lane whose
         turn the route does not take), the path crosses it (with a warning). A change on the
         route beats a path that leaves it, which SUMO's route and the benchmark's judge would
-        call off the route. Only when that fails too does the path leave the route's lanes."""
+        call off the route. Only when that fails too does the path leave the route's lanes
+        (ValueError instead when ``leave_route`` is false)."""
         starts = [self._route_end(route.start_lane, route.start_s, "start")]
         goals = [self._route_end(route.goal_lane, route.goal_s, "goal")]
         points = (route.start_lane.position(route.start_s), route.goal_lane.position(route.goal_s))
@@ -308,6 +309,8 @@ class LaneGraph:
                 continue
             (log.info if markings else log.warning)("%s; planned %s", first, how)
             return path
+        if not leave_route:
+            raise first
         log.warning("%s; planning on all lanes instead", first)
         return self._search(starts, goals, None, points)
 

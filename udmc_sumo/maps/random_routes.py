@@ -23,6 +23,7 @@ import numpy as np
 
 from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.lane import Lane, LaneMatch
+from udmc_sumo.maps.lane_graph import GraphConfig, LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.route_file import (
     DRIVING_LANE_TYPES,
@@ -68,6 +69,7 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
     lengths = np.array([ln.length for ln in lanes])
     weights = lengths / lengths.sum()
     rng = np.random.default_rng(seed)
+    graph = LaneGraph.build(network, config=GraphConfig(vclass=vclass))
     routes: list[PlannedRoute] = []
     budget = attempts_per_route * n
     draws = 0
@@ -82,6 +84,13 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
         if not min_length <= planned.length_m <= max_length:
             continue
         if not turnarounds and _turns_back(network, planned.route.edges, by_edge):
+            continue
+        try:
+            # The driver's lane path must keep to the route's lanes from the start lane on: a
+            # start lane whose only way on leaves the route (a lane that exits before the
+            # route's next edge) would be judged off route within seconds.
+            graph.astar_route(planned.route, leave_route=False)
+        except ValueError:
             continue
         routes.append(planned)
     if len(routes) < n:
