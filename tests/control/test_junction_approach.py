@@ -50,6 +50,19 @@ def test_lines_stay_as_painted_far_away_straight_on_or_out_of_lane(path) -> None
     assert (lock_approach(path, near, KIND, 2.0, 1.75, CONFIG) == KIND).all()  # may come back
 
 
+def test_behind_a_moving_leader_every_junction_locks(path) -> None:
+    straight = JunctionApproachConfig(min_bend=math.pi)  # no junction bends that much
+    near = steps_before(path, 20.0)
+    locked = np.tile([NR, NR, NR, 0], (10, 1))
+    assert (lock_approach(path, near, KIND, 0.0, 1.75, straight, leader_speed=3.0)
+            == locked).all()
+    # A standing leader may still be passed (Town03's Multi-lane ACC), and without a leader
+    # only bends lock.
+    for speed in (0.0, None):
+        assert (lock_approach(path, near, KIND, 0.0, 1.75, straight, leader_speed=speed)
+                == KIND).all()
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
                     reason=str(carla_town_missing("Town10HD")))

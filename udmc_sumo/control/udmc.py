@@ -310,9 +310,8 @@ class UDMCDriver:
                 line_offset[off_path], kind[off_path] = lines_around(
                     self.context.network, hold.lane, ref[:, :2], ref[:, 2],
                     ocp.config.line_slots)
-        fill_agent_slots(values, agents,
-                         lambda vehicles: leader_index(self.path, vehicles, pose.s,
-                                                       cfg.leader_range),
+        lead = leader_index(self.path, agents.vehicles, pose.s, cfg.leader_range)
+        fill_agent_slots(values, agents, lambda vehicles: lead,
                          ocp.config.potentials, cfg.uncertainty_aware, cfg.rules.bumper_ttc)
         if self.tracker is not None:
             # Widen the fields (eq. 19's r_a, r_b; eq. 22's r_PD) by the estimates' uncertainty.
@@ -326,7 +325,8 @@ class UDMCDriver:
         values["line_offset"] = line_offset
         if cfg.rules.junction_approach is not None:
             kind = lock_approach(self.path, s_steps, kind, pose.r, pose.half_width,
-                                 cfg.rules.junction_approach)
+                                 cfg.rules.junction_approach,
+                                 None if lead is None else agents.vehicles[lead].speed)
         values["line_nr"] = (kind == 2).astype(float)
         values["line_cr"] = (kind == 1).astype(float)
         return values
