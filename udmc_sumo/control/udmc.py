@@ -35,6 +35,7 @@ from udmc_sumo.control.reference import SpeedProfileConfig, speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
+from udmc_sumo.control.rules.lane_change_gap import LaneChangeGate, held_reference
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
@@ -42,6 +43,7 @@ from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.control.stops import Stop, light_to_stop_for, nearest_stop, virtual_stop_line
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
+from udmc_sumo.maps.lane_lines import lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Observation
 from udmc_sumo.prediction import PREDICTOR_NAMES
@@ -164,6 +166,8 @@ class UDMCDriver:
         self.path = ReferencePath.from_route(context.network, context.route)
         row = cfg.rules.right_of_way
         self.junctions = None if row is None else JunctionYield(self.path, context.network, row)
+        gap = cfg.rules.lane_change_gap
+        self.lane_gate = None if gap is None else LaneChangeGate(self.path, context.network, gap)
         self._s: float | None = None
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
@@ -244,9 +248,12 @@ class UDMCDriver:
         # waiting across the junction): the nearer stop counts.
         standing: Stop | None = None
         if rules.standing_vehicle_stop is not None:
+            queue_end = None if light is None or not rules.red_light_stop else light.line_s
             line_s = standing_vehicle_line(self.path, obs.vehicles(), s0,
                                            0.5 * self.context.vehicle.width, front,
-                                           rules.standing_vehicle_stop)
+                                           rules.standing_vehicle_stop, v0=v0,
+                                           network=self.context.network,
+                                           queue_end_s=queue_end)
             if line_s is not None:
                 standing = Stop(virtual_stop_line(self.path, line_s),
                                 red_light_stop_s(line_s, s0, front, cfg.stop_margin))
@@ -290,9 +297,21 @@ class UDMCDriver:
         values["ref"] = self._reference(s_steps, float(ego[2]), stop_s)
         lines = horizon_lane_lines(self.path, self.context.network, s_steps,
                                    ocp.config.line_slots)
-        fill_agent_slots(values, agents,
-                         lambda vehicles: leader_index(self.path, vehicles, pose.s,
-                                                       cfg.leader_range),
+        line_offset, kind = lines.offset, lines.kind
+        if self.lane_gate is not None:
+            front = 0.5 * self.context.vehicle.length
+            hold = self.lane_gate.hold(obs.time, self.context.dt, n, ego, pose.s,
+                                       obs.vehicles(), front)
+            if hold is not None:
+                values["ref"], off_path = held_reference(values["ref"], hold, s_steps,
+                                                         cfg.speed_profile.d_max)
+                line_offset, kind = line_offset.copy(), kind.copy()
+                ref = values["ref"][off_path]
+                line_offset[off_path], kind[off_path] = lines_around(
+                    self.context.network, hold.lane, ref[:, :2], ref[:, 2],
+                    ocp.config.line_slots)
+        lead = leader_index(self.path, agents.vehicles, pose.s, cfg.leader_range)
+        fill_agent_slots(values, agents, lambda vehicles: lead,
                          ocp.config.potentials, cfg.uncertainty_aware, cfg.rules.bumper_ttc)
         if self.tracker is not None:
             # Widen the fields (eq. 19's r_a, r_b; eq. 22's r_PD) by the estimates' uncertainty.
@@ -303,11 +322,11 @@ class UDMCDriver:
         if stop is not None:
             values["tl"] = stop.tl
         values["u_prev"] = self._u_prev
-        values["line_offset"] = lines.offset
-        kind = lines.kind
+        values["line_offset"] = line_offset
         if cfg.rules.junction_approach is not None:
             kind = lock_approach(self.path, s_steps, kind, pose.r, pose.half_width,
-                                 cfg.rules.junction_approach)
+                                 cfg.rules.junction_approach,
+                                 None if lead is None else agents.vehicles[lead].speed)
         values["line_nr"] = (kind == 2).astype(float)
         values["line_cr"] = (kind == 1).astype(float)
         return values
