@@ -1,6 +1,7 @@
 """Benchmark the motion predictors on held-out windows: ADE/FDE, calibration, inference time.
 
-Scores IGPR (the shipped models), CV and CTRV on three sets of vehicles, each its own row:
+Scores IGPR (the shipped models), the LSTM (the paper's ablation; skipped, with the reason
+printed, when PyTorch is not installed), CV and CTRV on three sets of vehicles, each its own row:
 
 * real: people's driving, the NGSIM US-101 tracks in ``real/`` of the data directory
   (``udmc_sumo.prediction.recorded``; resampled to 0.05 s, stride 5, moving windows). These are
@@ -12,7 +13,8 @@ Scores IGPR (the shipped models), CV and CTRV on three sets of vehicles, each it
   stationary windows apart. This row needs that earlier collection step; the real and CARLA
   rows do not, and are printed without it.
 
-Then IGPR's batched inference time (mean only, as the controller calls it) for 1, 10, 30 agents.
+Then the batched inference time (mean only, as the controller calls it) for 1, 10, 30 agents, with
+BLAS (and torch) held to one thread, as on a machine whose other cores run the simulator.
 
     python scripts/bench_prediction.py [--json results.json]
 
@@ -40,6 +42,7 @@ from udmc_sumo.prediction import make_predictor  # noqa: E402
 from udmc_sumo.prediction.base import Predictor  # noqa: E402
 from udmc_sumo.prediction.data import ade_fde, calibration, split_windows  # noqa: E402
 from udmc_sumo.prediction.igpr import IGPRPredictor  # noqa: E402
+from udmc_sumo.prediction.lstm import TORCH_HINT, LSTMPredictor, torch_available  # noqa: E402
 from udmc_sumo.prediction.recorded import (  # noqa: E402
     CARLA_CHECK_VEHICLES,
     carla_windows,
@@ -49,7 +52,7 @@ from udmc_sumo.prediction.recorded import (  # noqa: E402
 )
 from udmc_sumo.resources import data_dirs  # noqa: E402
 
-NAMES = ("igpr", "cv", "ctrv")
+HAS_TORCH = torch_available()
 KINDS = ("vehicle", "pedestrian")
 CHUNK = 4096  # windows per predict call (bounds the kernel matrix in memory)
 
@@ -61,9 +64,13 @@ def default_data() -> Path:
 
 
 def predictors(kind: str, models: Path | None) -> dict[str, Predictor]:
-    igpr = (IGPRPredictor.from_file(models / f"{kind}.npz") if models is not None
-            else make_predictor("igpr", kind))
-    return {"igpr": igpr, "cv": make_predictor("cv", kind), "ctrv": make_predictor("ctrv", kind)}
+    """IGPR, LSTM (if torch is there), CV, CTRV; the learned ones from ``models`` if given."""
+    out: dict[str, Predictor] = {"igpr": IGPRPredictor.from_file(models / f"{kind}.npz")
+                                 if models is not None else make_predictor("igpr", kind)}
+    if HAS_TORCH:
+        out["lstm"] = (LSTMPredictor.from_folder(models, kind) if models is not None
+                       else make_predictor("lstm", kind))
+    return out | {"cv": make_predictor("cv", kind), "ctrv": make_predictor("ctrv", kind)}
 
 
 def score(pred: Predictor, windows: np.ndarray) -> dict[str, float]:
@@ -180,10 +187,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=default_data(), help="folder with test.npz")
     ap.add_argument("--models", type=Path, default=None,
-                    help="folder with vehicle.npz/pedestrian.npz (default: the shipped ones)")
+                    help="folder with vehicle.npz/pedestrian.npz and, with torch, "
+                    "lstm_<kind>.pt/.json (default: the shipped ones)")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     ap.add_argument("--sv-stride", type=int, default=5, help="window stride on sv_history")
     args = ap.parse_args(argv)
+    if not HAS_TORCH:
+        print(f"LSTM column skipped: {TORCH_HINT}")
     result: dict = {}
     extra: dict = {"calibration": {}, "by_group": {}, "stationary": {}, "counts": {}}
     pools = [w for w in (real_rows(args.models, extra),
@@ -203,15 +213,20 @@ def main(argv: list[str] | None = None) -> int:
         print("no data for the timing either", file=sys.stderr)
         return 2
     h_pool = split_windows(pools[0])[0]
-    igpr = predictors("vehicle", args.models)["igpr"]
-    result["inference_ms"] = timing(igpr, h_pool)
-    times = {"igpr vehicle": result["inference_ms"]}
-    if ped_pool is not None:
-        times["igpr ped."] = extra["inference_ms_pedestrian"] = timing(
-            predictors("pedestrian", args.models)["igpr"], ped_pool)
-    times["cv"] = extra["inference_ms_cv"] = timing(make_predictor("cv", "vehicle"), h_pool)
-    times["ctrv"] = extra["inference_ms_ctrv"] = timing(make_predictor("ctrv", "vehicle"), h_pool)
-    print("\nbatched inference (mean only), median of 300 calls [ms]:")
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        vehicles = predictors("vehicle", args.models)
+        result["inference_ms"] = timing(vehicles["igpr"], h_pool)
+        times = {"igpr vehicle": result["inference_ms"]}
+        if ped_pool is not None:
+            times["igpr ped."] = extra["inference_ms_pedestrian"] = timing(
+                predictors("pedestrian", args.models)["igpr"], ped_pool)
+        if "lstm" in vehicles:
+            times["lstm vehicle"] = extra["inference_ms_lstm"] = timing(vehicles["lstm"], h_pool)
+        times["cv"] = extra["inference_ms_cv"] = timing(vehicles["cv"], h_pool)
+        times["ctrv"] = extra["inference_ms_ctrv"] = timing(vehicles["ctrv"], h_pool)
+    print("\nbatched inference (mean only, one BLAS thread), median of 300 calls [ms]:")
     print(f"  {'agents':>12} " + " ".join(f"{n:>7}" for n in result["inference_ms"]))
     for label, t in times.items():
         print(f"  {label:>12} " + " ".join(f"{v:7.3f}" for v in t.values()))

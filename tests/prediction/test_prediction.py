@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import shutil
 from pathlib import Path
@@ -41,6 +42,11 @@ from udmc_sumo.prediction.kinematic import CTRV, turn_rate
 
 DT = 0.05
 KINDS = ("vehicle", "pedestrian")
+NO_TORCH = pytest.mark.skipif(importlib.util.find_spec("torch") is None,
+                              reason="the lstm predictor needs PyTorch (pip install torch==2.13.0)")
+NAMES = [pytest.param(n, marks=NO_TORCH) if n == "lstm" else n for n in PREDICTOR_NAMES]
+"""Every predictor; ``lstm`` skips without PyTorch."""
+LEARNED = ["igpr", pytest.param("lstm", marks=NO_TORCH)]
 SV_HISTORY = Path(__file__).resolve().parents[3] / "shared" / "data" / "udmc_upstream" / \
     "sv_history.npy"
 
@@ -69,7 +75,7 @@ def hist(*tracks: np.ndarray) -> np.ndarray:
 
 # -- interface ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", PREDICTOR_NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_every_predictor_gives_mean_and_std_of_every_state(name: str, kind: str) -> None:
     pred = make_predictor(name, kind)
     assert isinstance(pred, Predictor)
@@ -101,7 +107,7 @@ def test_bad_input_is_refused_with_a_clear_message() -> None:
     with pytest.raises(ValueError, match="at most 10 steps"):
         pred.predict(hist(track(5.0)), horizon=20)
     with pytest.raises(ValueError, match="unknown predictor"):
-        make_predictor("lstm", "vehicle")
+        make_predictor("transformer", "vehicle")
     with pytest.raises(ValueError, match="unknown agent kind"):
         make_predictor("cv", "bicycle")
 
@@ -121,7 +127,7 @@ def test_histories_of_agents_stacks_observation_histories() -> None:
 
 
 # -- frames ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["igpr", "cv", "ctrv"])
+@pytest.mark.parametrize("name", [*LEARNED, "cv", "ctrv"])
 @pytest.mark.parametrize("kind,speed", [("vehicle", 10.0), ("vehicle", 3.0),
                                         ("pedestrian", 1.3)])
 def test_straight_constant_speed_is_predicted_within_centimetres(name: str, kind: str,
@@ -134,8 +140,9 @@ def test_straight_constant_speed_is_predicted_within_centimetres(name: str, kind
     truth = np.stack([t[HISTORY_LEN:] for t in tracks])
     err = np.hypot(*(p.mean[..., :2] - truth[..., :2]).transpose(2, 0, 1))
     assert err.max() < 0.05, f"{name}: {err.max():.3f} m"
-    # Pedestrians' learned yaw wanders by a degree or so (SUMO walkers turn at lane corners).
-    yaw_tol = 0.01 if kind == "vehicle" else 0.03
+    # Pedestrians' learned yaw wanders by a degree or so (SUMO walkers turn at lane corners);
+    # so does the LSTM's for slow vehicles (its yaw output is one of 30 fitted at once).
+    yaw_tol = 0.01 if kind == "vehicle" and name != "lstm" else 0.03
     assert np.abs(wrap_angle(p.mean[..., 2] - truth[..., 2])).max() < yaw_tol
 
 
@@ -180,7 +187,7 @@ def test_wrap_angle_uses_exact_pi_and_the_half_open_interval() -> None:
     assert wrap_angle(2 * math.pi + 0.25) == pytest.approx(0.25)
 
 
-@pytest.mark.parametrize("name", ["igpr", "cv", "ctrv"])
+@pytest.mark.parametrize("name", [*LEARNED, "cv", "ctrv"])
 def test_heading_across_the_pi_seam(name: str) -> None:
     """Driving along -x with the yaw flickering between +pi and -pi in the history."""
     t = track(9.0, math.pi, x0=50.0)
@@ -205,7 +212,7 @@ def test_ctrv_turn_rate_through_the_seam() -> None:
 
 # -- batching ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", ["igpr", "cv", "ctrv", "none"])
+@pytest.mark.parametrize("name", [*LEARNED, "cv", "ctrv", "none"])
 def test_batch_equals_one_by_one(name: str, kind: str) -> None:
     rng = np.random.default_rng(3)
     tracks = [track(float(rng.uniform(0, 14 if kind == "vehicle" else 1.8)),
@@ -217,8 +224,10 @@ def test_batch_equals_one_by_one(name: str, kind: str) -> None:
     batch = pred.predict(h)
     for i in range(len(h)):
         one = pred.predict(h[i:i + 1])
-        np.testing.assert_allclose(one.mean[0], batch.mean[i], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(one.std[0], batch.std[i], rtol=0, atol=1e-9)
+        # The LSTM computes in float32: a batch may sum in another order.
+        tol = 1e-5 if name == "lstm" else 1e-9
+        np.testing.assert_allclose(one.mean[0], batch.mean[i], rtol=0, atol=tol)
+        np.testing.assert_allclose(one.std[0], batch.std[i], rtol=0, atol=tol)
 
 
 # -- model files ---------------------------------------------------------------------------------

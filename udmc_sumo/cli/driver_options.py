@@ -6,6 +6,7 @@ import argparse
 
 from udmc_sumo.cli.common import UsageError, integer_arg, number_arg
 from udmc_sumo.drivers import UDMC_PRESETS
+from udmc_sumo.prediction import PREDICTOR_NAMES
 
 
 def add_driver_options(parser: argparse.ArgumentParser) -> None:
@@ -13,8 +14,9 @@ def add_driver_options(parser: argparse.ArgumentParser) -> None:
     udmc.add_argument("--preset", choices=UDMC_PRESETS, default=None,
                       help="tuned: UDMC as shipped (default); paper: the paper's method alone, "
                            "every rule it does not have off, the TTC between centres")
-    udmc.add_argument("--predictor", choices=("igpr", "cv", "ctrv", "none"), default=None,
-                      help="motion predictor of surrounding agents (default: igpr)")
+    udmc.add_argument("--predictor", choices=PREDICTOR_NAMES, default=None,
+                      help="motion predictor of surrounding agents (default: igpr; lstm, the "
+                           "paper's ablation, needs PyTorch)")
     udmc.add_argument("--no-prediction", action="store_true",
                       help="agents stay where they are (the paper's w/o-prediction ablation)")
     udmc.add_argument("--vehicle-shape", choices=("ellipse", "double-circle"), default=None,
@@ -52,6 +54,11 @@ def driver_options(args: argparse.Namespace) -> dict[str, object]:
     if args.no_prediction:
         opts["predictor"] = "none"
     elif args.predictor is not None:
+        if args.predictor == "lstm":
+            from udmc_sumo.prediction.lstm import TORCH_HINT, torch_available
+
+            if not torch_available():
+                raise UsageError(f"--predictor lstm: {TORCH_HINT}")
         opts["predictor"] = args.predictor
     if args.vehicle_shape is not None:
         opts["vehicle_shape"] = args.vehicle_shape

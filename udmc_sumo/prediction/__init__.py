@@ -6,8 +6,9 @@ of all agents of that kind::
     vehicles = make_predictor("igpr", "vehicle")
     pred = vehicles.predict(histories_of(obs.vehicles()))   # pred.mean, pred.std: (n, 10, 3)
 
-Names: ``igpr`` (the shipped Gaussian-process models, see ``igpr.py``), ``cv`` (constant
-velocity), ``ctrv`` (constant turn rate and velocity), ``none`` (agents stay where they are).
+Names: ``igpr`` (the shipped Gaussian-process models, see ``igpr.py``), ``lstm`` (the paper's
+LSTM ablation, ``lstm.py``; needs the optional PyTorch), ``cv`` (constant velocity), ``ctrv``
+(constant turn rate and velocity), ``none`` (agents stay where they are).
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ from udmc_sumo.prediction.base import (
 )
 from udmc_sumo.prediction.kinematic import CTRV, ConstantVelocity, Stationary
 
-PREDICTOR_NAMES = ("igpr", "cv", "ctrv", "none")
+PREDICTOR_NAMES = ("igpr", "lstm", "cv", "ctrv", "none")
 
 
 def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICLE) -> Predictor:
     """A predictor by name for ``kind`` ``"vehicle"`` or ``"pedestrian"`` (or ``"person"``).
 
-    ``igpr`` loads the model shipped in ``udmc_sumo/prediction/models/`` (once per process).
+    ``igpr`` and ``lstm`` load the models shipped in ``udmc_sumo/prediction/models/`` (once per
+    process); ``lstm`` raises ``lstm.TorchMissingError`` (an ``ImportError``) without PyTorch.
     """
     k = PredictionKind.parse(kind)
     key = str(name).lower()
@@ -43,6 +45,10 @@ def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICL
         from udmc_sumo.prediction.igpr import IGPRPredictor
 
         return IGPRPredictor.shipped(k)
+    if key == "lstm":
+        from udmc_sumo.prediction.lstm import LSTMPredictor
+
+        return LSTMPredictor.shipped(k)
     raise ValueError(f"unknown predictor {name!r} (known: {', '.join(PREDICTOR_NAMES)})")
 
 

@@ -125,7 +125,7 @@ def frame_yaw(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
                       v[:, 0] + PATH_BLEND_SPEED * np.cos(yaw))
 
 
-def _rotate(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+def rotate_to_frame(xy: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     """World -> agent frame for ``xy`` ``(n, k, 2)``, cos/sin ``(n, 1)`` of the agent's yaw."""
     return np.stack([c * xy[..., 0] + s * xy[..., 1], -s * xy[..., 0] + c * xy[..., 1]], axis=-1)
 
@@ -135,14 +135,14 @@ def features(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
     yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     origin = h[:, :1, :2] if cfg.centre == "first" else h[:, -1:, :2]
-    pos = _rotate(h[:, list(cfg.pos_steps), :2] - origin, c, s)
+    pos = rotate_to_frame(h[:, list(cfg.pos_steps), :2] - origin, c, s)
     dyaw = wrap_angle(h[:, list(cfg.yaw_steps), 2] - yaw[:, None])
-    vel = _rotate(h[:, list(cfg.vel_steps), 3:5], c, s)
+    vel = rotate_to_frame(h[:, list(cfg.vel_steps), 3:5], c, s)
     speed = np.hypot(h[:, list(cfg.speed_steps), 3], h[:, list(cfg.speed_steps), 4])
     parts = [pos.reshape(len(h), -1), dyaw, vel.reshape(len(h), -1), speed]
     if cfg.fit_rows:
         v, a = quadratic_fit(h, cfg.fit_rows, dt)
-        parts += [_rotate(v[:, None], c, s)[:, 0], _rotate(a[:, None], c, s)[:, 0]]
+        parts += [rotate_to_frame(v[:, None], c, s)[:, 0], rotate_to_frame(a[:, None], c, s)[:, 0]]
     return np.concatenate(parts, axis=1)
 
 
@@ -159,7 +159,7 @@ def base_trajectory(h: np.ndarray, cfg: FeatureConfig, dt: float, horizon: int) 
         return out
     yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    v = _rotate(h[:, -1:, 3:5], c, s)[:, 0]  # agent-frame velocity (n, 2)
+    v = rotate_to_frame(h[:, -1:, 3:5], c, s)[:, 0]  # agent-frame velocity (n, 2)
     if cfg.base == "cv":
         out[..., 0] = v[:, :1] * t
         out[..., 1] = v[:, 1:] * t
@@ -179,7 +179,7 @@ def targets(h: np.ndarray, future: np.ndarray, cfg: FeatureConfig, dt: float) ->
     minus the base extrapolation."""
     yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    rel = _rotate(future[..., :2] - h[:, -1:, :2], c, s)
+    rel = rotate_to_frame(future[..., :2] - h[:, -1:, :2], c, s)
     dyaw = wrap_angle(future[..., 2] - yaw[:, None])
     out = np.concatenate([rel, dyaw[..., None]], axis=-1)
     return out - base_trajectory(h, cfg, dt, future.shape[1])
