@@ -95,7 +95,7 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     report_cv_std(kind, data["windows"][pool][~data["stationary"][pool]])
     n_carla = 0
     if kind == "vehicle" and args.carla_share > 0:
-        cw = carla_windows(CARLA_TRAIN_VEHICLES, stride=2)
+        cw = carla_windows(carla_train_vehicles(args), stride=2)
         if cw is None:
             print("  CARLA recording not found: training on SUMO windows only")
         else:
@@ -104,7 +104,8 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
             W = np.concatenate([W, cw[np.sort(pick)]])
     print(f"\n== {kind}: {len(chosen)} SUMO training windows of {len(pool)} "
           f"({', '.join(f'{c} {v}' for c, v in counts.items())}) + {n_carla} from CARLA "
-          f"vehicles {CARLA_TRAIN_VEHICLES.start}-{CARLA_TRAIN_VEHICLES.stop - 1}", flush=True)
+          f"vehicles {carla_train_vehicles(args).start}-{carla_train_vehicles(args).stop - 1}",
+          flush=True)
     cfg = feature_config(args)
     noise = TrackerNoise(args.noise_pos, args.noise_yaw, args.noise_speed)
     W = add_tracker_noise(W, noise, np.random.default_rng(args.seed + 7))
@@ -158,8 +159,8 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
             "training_seeds": sorted({int(s) for s in seeds[pool]}),
             "kernels": {g: fits[g].kernel_repr for g in GROUPS},
             "lml": {g: fits[g].lml for g in GROUPS}, "inducing": inducing,
-            "carla_windows": n_carla, "carla_vehicles": [CARLA_TRAIN_VEHICLES.start,
-                                                         CARLA_TRAIN_VEHICLES.stop - 1],
+            "carla_windows": n_carla, "carla_vehicles": [carla_train_vehicles(args).start,
+                                                         carla_train_vehicles(args).stop - 1],
             "tracker_noise": asdict(noise), "shrink": args.shrink,
             "shrink_m": args.shrink_m,
             "source": "SUMO 1.28 windows from scripts/collect_prediction_data.py (varied "
@@ -168,6 +169,10 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     path = save_model(args.out / f"{kind}.npz", arrays)
     print(f"  wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     check_against_sklearn(path, X, fits, data, sel & ~val_mask, args.seed)
+    if kind == "vehicle" and args.carla_val_vehicles:
+        cv_w = carla_windows(carla_val_vehicles(args), stride=5)
+        if cv_w is not None:
+            evaluate(kind, path, cv_w, f"validation: CARLA vehicles {carla_val_vehicles(args)}")
     if args.val_seeds:
         evaluate(kind, path, data["windows"][val_mask & ~data["stationary"]],
                  "validation (moving)")
@@ -175,6 +180,15 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
                                                noise, np.random.default_rng(args.seed + 11)),
                  "validation with tracker noise (moving)")
     return info
+
+
+def carla_train_vehicles(args: argparse.Namespace) -> range:
+    """The CARLA training vehicles less the last ``--carla-val-vehicles`` of them."""
+    return range(CARLA_TRAIN_VEHICLES.start, CARLA_TRAIN_VEHICLES.stop - args.carla_val_vehicles)
+
+
+def carla_val_vehicles(args: argparse.Namespace) -> range:
+    return range(CARLA_TRAIN_VEHICLES.stop - args.carla_val_vehicles, CARLA_TRAIN_VEHICLES.stop)
 
 
 def feature_config(args: argparse.Namespace) -> FeatureConfig:
@@ -278,6 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--carla-share", type=float, default=0.0,
                     help="CARLA recording windows (training vehicles only) added, as a share "
                     "of the SUMO training windows (vehicles)")
+    ap.add_argument("--carla-val-vehicles", type=int, default=0,
+                    help="hold the last K CARLA training vehicles out and score on them (model "
+                    "selection on the CARLA side; the check vehicles 50-99 stay untouched)")
     ap.add_argument("--shrink", type=float, default=1.0,
                     help="exponent of the fallback weight (1 - var_f / a^2); 0: off")
     ap.add_argument("--shrink-m", type=int, default=150,
