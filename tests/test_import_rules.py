@@ -25,6 +25,7 @@ ONLY_IN = {
     # CasADi step, which the simulator never calls.
     "casadi": ("control", "vehicle.py"),
     "sklearn": ("prediction",),
+    "torch": ("prediction",),
     "matplotlib": ("viz",),
 }
 """Heavy third-party packages and the rooms of the package that may import them."""
