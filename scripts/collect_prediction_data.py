@@ -265,10 +265,11 @@ def collect_run(run: Run, out_dir: Path) -> Path:
     t0 = time.perf_counter()
     net_file = convert(Path(run.xodr))
     network = RoadNetwork.load(net_file)
-    extra = ("--additional-files", str(write_vtypes(out_dir)))
+    extra: tuple[str, ...] = ()
     if run.seed % 2 == 1:
         extra += ("--lateral-resolution", f"{SUBLANE_RESOLUTION:g}")
-    config = SessionConfig(net_file=net_file, step_length=0.05, seed=run.seed, extra_args=extra)
+    config = SessionConfig(net_file=net_file, step_length=0.05, seed=run.seed, extra_args=extra,
+                           additional_files=(write_vtypes(out_dir),))
     steps = round(run.duration / config.step_length)
     tracks: dict[tuple[int, str], list[list[float]]] = {}
     first: dict[tuple[int, str], int] = {}

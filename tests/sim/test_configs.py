@@ -33,6 +33,7 @@ def test_observer_config_takes_a_zero_history_margin() -> None:
     ("gui", 1),
     ("log_file", "sumo.log"),
     ("extra_args", ["--threads", "2"]), ("extra_args", ("--threads", 2)),
+    ("additional_files", ["types.add.xml"]), ("additional_files", ("types.add.xml",)),
 ])
 def test_session_config_names_the_bad_field(field: str, value: object) -> None:
     kwargs: dict[str, object] = {"net_file": NET, field: value}
@@ -47,3 +48,12 @@ def test_session_config_passes_its_fields_to_sumo() -> None:
     assert args[:2] == ["-n", "n.net.xml"]
     assert args[args.index("--step-length") + 1] == "1" and args[args.index("--seed") + 1] == "7"
     assert args[args.index("--log") + 1] == "s.log" and args[-2:] == ["--threads", "2"]
+
+
+def test_the_users_additional_files_load_after_the_sessions_own() -> None:
+    cfg = SessionConfig(net_file=NET, additional_files=(Path("types.add.xml"),))
+    args = cfg.sumo_args(additional=Path("exempt.add.xml"))
+    assert args[args.index("--additional-files") + 1] == "exempt.add.xml,types.add.xml"
+    assert args.count("--additional-files") == 1
+    only = SessionConfig(net_file=NET, additional_files=(Path("types.add.xml"),)).sumo_args()
+    assert only[only.index("--additional-files") + 1] == "types.add.xml"

@@ -89,6 +89,9 @@ class SessionConfig:
     SUMO would otherwise remove an ego that waits at a long red, however it is driven. The
     session declares them before the start with SUMO's ``timeToTeleport="-1"``; whoever adds
     such a type later sets its attributes on the declared type instead of creating it."""
+    additional_files: tuple[Path, ...] = field(default_factory=tuple)
+    """The user's SUMO additional files (vehicle types, detectors), loaded after the
+    session's own; ``--additional-files`` itself is the session's option."""
     extra_args: tuple[str, ...] = field(default_factory=tuple)
     """Further SUMO command-line arguments, appended after the project's own."""
 
@@ -102,6 +105,10 @@ class SessionConfig:
         _check_type(self, "log_file", (Path, type(None)), "a pathlib.Path or None")
         _check_strings(self, "jam_exempt_types")
         _check_strings(self, "extra_args")
+        if not isinstance(self.additional_files, tuple) or not all(
+                isinstance(f, Path) for f in self.additional_files):
+            raise ValueError("SessionConfig.additional_files must be a tuple of pathlib.Path, "
+                             f"got {self.additional_files!r}")
         clash = clashing_options(self.extra_args)
         if clash:
             raise ValueError(f"SessionConfig.extra_args: {', '.join(clash)} set by the session "
@@ -138,8 +145,9 @@ class SessionConfig:
             "--no-step-log", "true",
             "--duration-log.disable", "true",
         ]
-        if additional is not None:
-            args += ["--additional-files", str(additional)]
+        files = ([] if additional is None else [additional]) + list(self.additional_files)
+        if files:
+            args += ["--additional-files", ",".join(str(f) for f in files)]
         if self.log_file is not None:
             args += ["--log", str(self.log_file)]
         else:
