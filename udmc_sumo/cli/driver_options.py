@@ -40,6 +40,13 @@ def add_driver_options(parser: argparse.ArgumentParser) -> None:
                                         "--track-agents")
     udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
                       help="NLP solver (default: fatrop, retried with ipopt on failure)")
+    # Not --actuator-lag: that is the simulated vehicle's (plant options), and the two stay
+    # independent, so that a controller told nothing meets a lagging car.
+    udmc.add_argument("--mpc-actuator-lag", type=number_arg(low=0), default=None,
+                      metavar="S",
+                      help="[s] time constant of the first-order actuator lag the MPC models "
+                           "(its state gains the applied acceleration and steering); default 0, "
+                           "the paper's OCP. Independent of the plant's --actuator-lag")
 
 
 def driver_options(args: argparse.Namespace) -> dict[str, object]:
@@ -63,6 +70,8 @@ def driver_options(args: argparse.Namespace) -> dict[str, object]:
         opts["uncertainty_aware"] = True
     if args.solver is not None:
         opts["solver"] = args.solver
+    if args.mpc_actuator_lag is not None:
+        opts["actuator_lag"] = args.mpc_actuator_lag
     told = {key: value for key, value in (
         ("agent_position_sd", args.agent_position_sd), ("agent_speed_sd", args.agent_speed_sd),
         ("agent_latency_steps", args.agent_latency_steps)) if value is not None}

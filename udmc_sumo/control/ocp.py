@@ -23,6 +23,7 @@ import numpy as np
 
 from udmc_sumo.checks import check_choice, check_positive, check_range
 from udmc_sumo.control import solver_cache
+from udmc_sumo.control.actuators import applied_rollout, lag_factor, lagged
 from udmc_sumo.control.cost import active_terms, make_stage
 from udmc_sumo.control.potentials.config import PotentialConfig
 from udmc_sumo.control.rules.switches import RulesConfig
@@ -33,7 +34,8 @@ log = logging.getLogger(__name__)
 NX, NU = 6, 2
 NXA = NX + NU
 """The NLP's stage state: the vehicle state plus the previous input, so the input-rate limit is
-a constraint of one stage (``u_k - x~_k[6:]``), which structure-exploiting solvers require."""
+a constraint of one stage (``u_k - x~_k[6:8]``), which structure-exploiting solvers require; an
+OCP with ``actuator_lag`` carries the applied control too (``UdmcOcp.nxs`` = NXA + NU)."""
 _IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 SOLVERS = ("fatrop", "ipopt")
 VEHICLE_SHAPES = ("ellipse", "double-circle")
@@ -96,6 +98,9 @@ class OcpConfig:
     """Acceleration change per step [m/s^2] (18 m/s^3 at 20 Hz)."""
     ddelta_max: float = 0.2
     """Steering change per step [rad]."""
+    actuator_lag: float = 0.0
+    """T [s], the actuators' first-order lag the OCP models (structural; 0: the paper's OCP):
+    eq. 1's state gains the applied control, which lags the command (``control.actuators``)."""
     solver: str = "fatrop"
     """``fatrop`` (structure-exploiting interior point, the default: about twice as fast as
     IPOPT here) or ``ipopt`` (the paper's solver)."""
@@ -136,6 +141,7 @@ class OcpConfig:
                        ("q_lon", "q_lat", "q_yaw", "q_v", "q_vy", "r_accel", "r_steer",
                         "rd_accel", "rd_steer"))
         check_range(self, "a_min", high=0.0)
+        check_range(self, "actuator_lag", 0.0, 10.0)
         if self.a_min == 0.0:
             raise ValueError("OcpConfig.a_min must be negative, got 0.0")
         if not isinstance(self.potentials, PotentialConfig):
@@ -216,6 +222,8 @@ class UdmcOcp:
         lay = ParamLayout()
         lay.add("x0", NX)
         lay.add("u_prev", NU)
+        if c.actuator_lag > 0:
+            lay.add("applied", NU)  # the control the actuators applied in the last step
         lay.add("ref", n, 4)  # x, y, yaw, v of horizon steps 1..N
         lay.add("line_offset", n, nl)  # lateral offset in the reference frame, left positive
         lay.add("line_nr", n, nl)  # 1 where the line is non-crossable (F_NR)
@@ -231,9 +239,11 @@ class UdmcOcp:
 
     def _build(self) -> None:
         c, n = self.config, self.config.horizon
-        self.nw = (n + 1) * NXA + n * NU
-        self.ng = n * (NXA + NU)
-        self._g_eq = ([True] * NXA + [False] * NU) * n
+        self.nxs = NXA + (NU if c.actuator_lag > 0 else 0)
+        self._alpha = lag_factor(c.actuator_lag, self.dt)
+        self.nw = (n + 1) * self.nxs + n * NU
+        self.ng = n * (self.nxs + NU)
+        self._g_eq = ([True] * self.nxs + [False] * NU) * n
         self._index_helpers()
         self._expressions: dict[str, ca.SX] | None = None
         key = solver_cache.cache_key(self._identity())
@@ -275,7 +285,7 @@ class UdmcOcp:
         c, n = self.config, self.config.horizon
         p = ca.SX.sym("p", self.layout.size)
         P = {name: self.layout.symbol(p, name) for name in self.layout.blocks}
-        xs = [ca.SX.sym(f"x{k}", NXA) for k in range(n + 1)]
+        xs = [ca.SX.sym(f"x{k}", self.nxs) for k in range(n + 1)]
         us = [ca.SX.sym(f"u{k}", NU) for k in range(n)]
         w: list[ca.SX] = []
         for k in range(n):
@@ -285,10 +295,12 @@ class UdmcOcp:
         cost = 0
         totals = [0] * len(self.terms)
         for k in range(n):
-            # Stage k: the dynamics gap (the carried input included), then the input rate.
-            nxt = ca.vertcat(step_casadi(xs[k][:NX], us[k], self.vehicle, self.dt), us[k])
+            # Stage k: the dynamics gap (eq. 1 driven by the applied control), the input rate.
+            ua = us[k] if self.nxs == NXA else lagged(xs[k][NXA:], us[k], self._alpha)
+            carried = [us[k]] if self.nxs == NXA else [us[k], ua]
+            nxt = ca.vertcat(step_casadi(xs[k][:NX], ua, self.vehicle, self.dt), *carried)
             g.append(xs[k + 1] - nxt)
-            du = us[k] - xs[k][NX:]
+            du = us[k] - xs[k][NX:NXA]
             g.append(du)
             stage = make_stage(k, n, xs[k + 1][:NX], us[k], du, P, c, self.vehicle, self.rules)
             values = [term.build(stage) for term in self.terms]
@@ -305,14 +317,14 @@ class UdmcOcp:
     def _index_helpers(self) -> None:
         """Indices into the stage-ordered decision vector, and the constraint bounds."""
         c, n = self.config, self.config.horizon
-        stride = NXA + NU
+        stride = self.nxs + NU
         self._ix = np.array([[k * stride + i for i in range(NX)] for k in range(n + 1)])
         self._ia = np.array([[k * stride + NX + i for i in range(NU)] for k in range(n + 1)])
-        self._iu = np.array([[k * stride + NXA + i for i in range(NU)] for k in range(n)])
-        self._lbg = np.zeros(self.ng)
-        self._ubg = np.zeros(self.ng)
+        self._iapp = (self._ia + NU)[:, :self.nxs - NXA]  # the applied control, if modelled
+        self._iu = np.array([[k * stride + self.nxs + i for i in range(NU)] for k in range(n)])
+        self._lbg, self._ubg = np.zeros(self.ng), np.zeros(self.ng)
         for k in range(n):
-            r0 = k * (NXA + NU) + NXA
+            r0 = k * stride + self.nxs
             self._lbg[r0:r0 + NU] = [-c.da_max, -c.ddelta_max]
             self._ubg[r0:r0 + NU] = [c.da_max, c.ddelta_max]
 
@@ -349,6 +361,7 @@ class UdmcOcp:
         ped[:, 0::2], ped[:, 1::2] = far
         return {
             "x0": np.asarray(x0, dtype=float), "u_prev": np.zeros(NU),
+            **({"applied": np.zeros(NU)} if "applied" in self.layout.blocks else {}),
             "ref": np.tile(np.r_[x0[:3], 0.0], (n, 1)),
             "line_offset": np.full((n, nl), _NO_LINE_M), "line_nr": np.zeros((n, nl)),
             "line_cr": np.zeros((n, nl)),
@@ -359,12 +372,13 @@ class UdmcOcp:
         }
 
     # -- solving ------------------------------------------------------------------------------
-    def bounds(self, x0: np.ndarray, v_max: float,
-               u_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, x0: np.ndarray, v_max: float, u_prev: np.ndarray | None = None,
+               applied: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         lbx, ubx = np.full(self.nw, -np.inf), np.full(self.nw, np.inf)
         lbx[self._ix[0]] = ubx[self._ix[0]] = x0
         lbx[self._ia[0]] = ubx[self._ia[0]] = np.zeros(NU) if u_prev is None else u_prev
+        lbx[self._iapp[0]] = ubx[self._iapp[0]] = 0.0 if applied is None else applied
         lbx[self._ix[1:, 3]], ubx[self._ix[1:, 3]] = 0.0, v_max
         lbx[self._iu[:, 0]], ubx[self._iu[:, 0]] = c.a_min, c.a_max
         lbx[self._iu[:, 1]], ubx[self._iu[:, 1]] = -c.delta_max, c.delta_max
@@ -380,7 +394,10 @@ class UdmcOcp:
         w0[self._iu] = u_guess
         w0[self._ia] = np.vstack([u_prev[None, :], u_guess])
         w0[self._ix[0]] = x0
-        lbx, ubx = self.bounds(x0, v_max, u_prev)
+        applied = params[self.layout.blocks["applied"][0]] if self._iapp.size else None
+        if applied is not None:
+            w0[self._iapp] = applied_rollout(applied, u_guess, self._alpha, with_start=True)
+        lbx, ubx = self.bounds(x0, v_max, u_prev, applied)
         w0 = np.clip(w0, lbx, ubx)
         args: dict[str, Any] = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx,
                                 "lbg": self._lbg, "ubg": self._ubg}
@@ -396,8 +413,7 @@ class UdmcOcp:
         terms = np.asarray(self._terms(w, params)).ravel()
         return OcpResult(
             u=w[self._iu], x=w[self._ix], success=success, status=status,
-            iterations=iters, solve_ms=solve_ms,
-            cost=float(sol["f"]),
+            iterations=iters, solve_ms=solve_ms, cost=float(sol["f"]),
             terms={t.name: float(v) for t, v in zip(self.terms, terms, strict=True)},
             lam_g=np.asarray(sol["lam_g"]).ravel(),
         )

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from udmc_sumo.checks import check_choice, check_positive, check_range
+from udmc_sumo.control.actuators import ActuatorEstimate
 from udmc_sumo.control.agent_filter import AgentFilterConfig, AgentTracker
 from udmc_sumo.control.agent_slots import (
     PredictedAgents,
@@ -170,6 +171,8 @@ class UDMCDriver:
         self._lam_g: np.ndarray | None = None
         self._since_success = 0
         self._u_prev = np.zeros(2)
+        # The applied control is not observed: the commands through the modelled lag.
+        self._applied = ActuatorEstimate(cfg.ocp.actuator_lag, context.dt)
         self.v_max = context.target_speed * cfg.speed_margin
         self.tracker = (AgentTracker(AgentFilterConfig(
             position_sd=cfg.agent_position_sd, speed_sd=cfg.agent_speed_sd,
@@ -209,6 +212,7 @@ class UDMCDriver:
         self.last_split_ms = {"predict": (t1 - t0) * 1e3, "prepare": (t2 - t1) * 1e3,
                               "solve": (t3 - t2) * 1e3, "fallback": (t4 - t3) * 1e3}
         self._u_prev = np.asarray(control, dtype=float)
+        self._applied.update(self._u_prev)
         return Command(
             control=self._u_prev.copy(), planned_states=planned, predictions=agents.means(),
             potentials=res.terms,
@@ -303,6 +307,8 @@ class UDMCDriver:
         if stop is not None:
             values["tl"] = stop.tl
         values["u_prev"] = self._u_prev
+        if "applied" in values:
+            values["applied"] = self._applied.applied
         values["line_offset"] = lines.offset
         kind = lines.kind
         if cfg.rules.junction_approach is not None:

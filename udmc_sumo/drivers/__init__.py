@@ -25,8 +25,9 @@ centres, no curve cap), with Table II's field parameters (``PotentialConfig()``)
 
 def _udmc(preset: str = "tuned", **options: Any) -> Driver:
     """``preset`` is one of ``UDMC_PRESETS``; options name fields of ``OcpConfig``
-    (``vehicle_shape``, ``use_ttc``, ``solver``), ``RulesConfig`` (``right_of_way=None``, ...)
-    or ``UdmcConfig`` (``predictor``, ...), and override the preset's."""
+    (``vehicle_shape``, ``use_ttc``, ``solver``, ``actuator_lag``), ``RulesConfig``
+    (``right_of_way=None``, ...) or ``UdmcConfig`` (``predictor``, ...), and override the
+    preset's."""
     from dataclasses import fields, replace
 
     from udmc_sumo.control.ocp import OcpConfig
@@ -36,7 +37,7 @@ def _udmc(preset: str = "tuned", **options: Any) -> Driver:
 
     if preset not in UDMC_PRESETS:
         raise ValueError(f"unknown preset {preset!r} (known: {', '.join(UDMC_PRESETS)})")
-    ocp_keys = {"vehicle_shape", "use_ttc", "solver"}
+    ocp_keys = {"vehicle_shape", "use_ttc", "solver", "actuator_lag"}
     rule_keys = {f.name for f in fields(RulesConfig)}
     ocp = OcpConfig(potentials=PotentialConfig(),
                     **{k: v for k, v in options.items() if k in ocp_keys})
