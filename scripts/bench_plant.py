@@ -1,17 +1,20 @@
 """UDMC against a simulated ego that is not its model: actuator lag and parameter error.
 
     python scripts/bench_plant.py [--out FILE.jsonl] [--seeds N] [--workers 1|2]
-                                  [--deadline HH:MM] [--table-only]
+                                  [--condition F,S,T ...] [--deadline HH:MM] [--table-only]
 
 Runs the ``udmc`` driver on the four built-in scenarios, seeds 0 .. N-1 (the seed also draws the
-plant's parameters, so each seed is another wrong car), under each plant condition of
-``CONDITIONS``: actuator lag 0, 0.1, 0.2, 0.3 s without parameter error, parameter error 10 and
-20 % without lag, and 20 % with 0.2 s lag. One JSON line per episode is appended to ``--out`` as
-it finishes (a cut-short sweep keeps what finished; a rerun skips episodes already there), then
-a table per condition: success (goal reached without collision), collisions, other ends, and the
-mean lateral tracking error, the mean |lane_offset| of the steps (distance of the ego's centre
-from the centre of the lane SUMO maps it to). ``--deadline`` (UTC) starts no episode after that
-time. At most two worker processes: the machine is shared.
+plant's parameters, so each seed is another wrong car), under each condition of ``CONDITIONS``:
+actuator lag 0, 0.1, 0.2, 0.3 s without parameter error, parameter error 10 and 20 % without
+lag, and 20 % with 0.2 s lag, each with the driver told nothing (its OCP is the paper's); and the
+lagged conditions again with the driver told the plant's time constant (``udmc
+--mpc-actuator-lag S``: its OCP models the lag, ``control.actuators``). ``--condition`` runs only
+the given (error F, plant lag S, driver's lag T) triples. One JSON line per episode is appended
+to ``--out`` as it finishes (a cut-short sweep keeps what finished; a rerun skips episodes
+already there), then a table per condition: success (goal reached without collision),
+collisions, other ends, and the mean lateral tracking error, the mean |lane_offset| of the steps
+(distance of the ego's centre from the centre of the lane SUMO maps it to). ``--deadline`` (UTC)
+starts no episode after that time. At most two worker processes: the machine is shared.
 """
 
 from __future__ import annotations
@@ -27,23 +30,31 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed one
+
 BUILTIN = ("ml_acc", "roundabout", "sig_inter", "mix_t_u")
-CONDITIONS: tuple[tuple[float, float], ...] = (
-    # (model error F, actuator lag S [s]); ordered so that a cut-short sweep has the ends first
-    (0.0, 0.0), (0.2, 0.2), (0.0, 0.3), (0.2, 0.0), (0.0, 0.2), (0.0, 0.1), (0.1, 0.0),
+CONDITIONS: tuple[tuple[float, float, float], ...] = (
+    # (model error F, plant's actuator lag S [s], the lag the driver is told T [s]); ordered so
+    # that a cut-short sweep has the ends first
+    (0.0, 0.0, 0.0), (0.2, 0.2, 0.2), (0.2, 0.2, 0.0), (0.0, 0.3, 0.3), (0.0, 0.3, 0.0),
+    (0.2, 0.0, 0.0), (0.0, 0.2, 0.2), (0.0, 0.2, 0.0), (0.0, 0.1, 0.1), (0.0, 0.1, 0.0),
+    (0.1, 0.0, 0.0),
 )
+Key = tuple[str, int, float, float, float]
 
 
-def run_one(scenario: str, seed: int, error: float, lag: float) -> dict[str, Any]:
+def run_one(scenario: str, seed: int, error: float, lag: float,
+            driver_lag: float) -> dict[str, Any]:
     from udmc_sumo.drivers import make_driver
     from udmc_sumo.experiments.episode import run_episode
     from udmc_sumo.scenario import load_scenario
     from udmc_sumo.sim.plant import PlantConfig
 
     row: dict[str, Any] = {"scenario": scenario, "seed": seed, "model_error": error,
-                           "actuator_lag_s": lag}
+                           "actuator_lag_s": lag, "driver_lag_s": driver_lag}
+    options = {"actuator_lag": driver_lag} if driver_lag else {}
     try:
-        result = run_episode(load_scenario(scenario), make_driver("udmc"), seed,
+        result = run_episode(load_scenario(scenario), make_driver("udmc", **options), seed,
                              plant=PlantConfig(model_error=error, actuator_lag_s=lag))
     except Exception as exc:  # a crashed episode is a result of the sweep, not its end
         row.update(reached_goal=False, end_reason="error", collisions=0,
@@ -61,8 +72,10 @@ def run_one(scenario: str, seed: int, error: float, lag: float) -> dict[str, Any
     return row
 
 
-def _key(row: dict[str, Any]) -> tuple[str, int, float, float]:
-    return row["scenario"], row["seed"], row["model_error"], row["actuator_lag_s"]
+def _key(row: dict[str, Any]) -> Key:
+    # Rows written before the driver could be told the lag have no driver_lag_s: told nothing.
+    return (row["scenario"], row["seed"], row["model_error"], row["actuator_lag_s"],
+            row.get("driver_lag_s", 0.0))
 
 
 def _read(path: Path) -> list[dict[str, Any]]:
@@ -72,14 +85,14 @@ def _read(path: Path) -> list[dict[str, Any]]:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    groups: dict[tuple[float, float], list[dict[str, Any]]] = defaultdict(list)
+    groups: dict[tuple[float, float, float], list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
-        groups[(r["model_error"], r["actuator_lag_s"])].append(r)
-    out = ["| error F | lag S [s] | runs | success | collisions | other ends | "
-           "lat. err. mean [m] | worst scenario (success) |",
-           "|---:|---:|---:|---:|---:|---|---:|---|"]
-    for (err, lag) in sorted(groups):
-        g = groups[(err, lag)]
+        groups[_key(r)[2:]].append(r)
+    out = ["| error F | plant lag S [s] | driver told T [s] | runs | success | collisions | "
+           "other ends | lat. err. mean [m] | worst scenario (success) |",
+           "|---:|---:|---:|---:|---:|---:|---|---:|---|"]
+    for (err, lag, told) in sorted(groups):
+        g = groups[(err, lag, told)]
         ok = [r["reached_goal"] and not r["collisions"] for r in g]
         ends = defaultdict(int)
         for r in g:
@@ -90,11 +103,20 @@ def table(rows: list[dict[str, Any]]) -> str:
             per[r["scenario"]].append(o)
         worst = min(per, key=lambda k: np.mean(per[k]))
         lat = [r["lateral_error_mean_m"] for r in g if "lateral_error_mean_m" in r]
-        out.append(f"| {err:.0%} | {lag:.1f} | {len(g)} | {np.mean(ok):.0%} | "
+        out.append(f"| {err:.0%} | {lag:.1f} | {told:.1f} | {len(g)} | {np.mean(ok):.0%} | "
                    f"{sum(r['collisions'] > 0 for r in g)} | "
                    f"{', '.join(f'{k} {v}' for k, v in sorted(ends.items())) or '-'} | "
-                   f"{np.mean(lat):.3f} | {worst} ({sum(per[worst])}/{len(per[worst])}) |")
+                   f"{f'{np.mean(lat):.3f}' if lat else '-'} | "
+                   f"{worst} ({sum(per[worst])}/{len(per[worst])}) |")
     return "\n".join(out)
+
+
+def _condition(text: str) -> tuple[float, float, float]:
+    try:
+        err, lag, told = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected F,S,T (three numbers), got {text!r}") from None
+    return err, lag, told
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,11 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, choices=(1, 2), default=1)
     p.add_argument("--deadline", default=None, metavar="HH:MM",
                    help="UTC time after which no episode is started")
+    p.add_argument("--condition", type=_condition, action="append", default=None,
+                   metavar="F,S,T", help="run only this (model error, plant lag, driver's lag); "
+                                         "repeatable (default: all of CONDITIONS)")
     p.add_argument("--table-only", action="store_true", help="only print the table of --out")
     args = p.parse_args(argv)
     done = {_key(r) for r in _read(args.out)}
-    todo = [(sc, seed, err, lag) for err, lag in CONDITIONS for sc in BUILTIN
-            for seed in range(args.seeds) if (sc, seed, err, lag) not in done]
+    todo = [(sc, seed, *cond) for cond in (args.condition or CONDITIONS) for sc in BUILTIN
+            for seed in range(args.seeds) if (sc, seed, *cond) not in done]
     deadline = None
     if args.deadline:
         hh, mm = (int(v) for v in args.deadline.split(":"))
@@ -131,7 +156,8 @@ def main(argv: list[str] | None = None) -> int:
                     f.write(json.dumps(row) + "\n")
                     f.flush()
                     print(f"{row['scenario']:<10} s{row['seed']} F={row['model_error']:.1f} "
-                          f"S={row['actuator_lag_s']:.1f}: {row['end_reason']}, "
+                          f"S={row['actuator_lag_s']:.1f} T={row['driver_lag_s']:.1f}: "
+                          f"{row['end_reason']}, "
                           f"{row['collisions']} collision(s)", file=sys.stderr, flush=True)
     print(table(_read(args.out)))
     return 0
