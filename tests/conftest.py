@@ -1,6 +1,7 @@
 """Shared pytest setup: the checkout importable when the package is not installed, the shared
 helpers (tests/udmc_testing.py) importable, and the built-in networks' fixtures."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -12,6 +13,11 @@ if str(_ROOT) not in sys.path:
 _TESTS = str(Path(__file__).resolve().parent)
 if _TESTS not in sys.path:
     sys.path.insert(1, _TESTS)
+
+# A clean machine (CI) would compile every OCP configuration the tests make (about 40 s each):
+# they use what the solver cache already holds, else the interpreted build (the same numbers).
+# The solver cache's own tests ask for builds explicitly, into a temporary cache.
+os.environ.setdefault("UDMC_SUMO_CODEGEN", "cached")
 
 import pytest  # noqa: E402
 from udmc_testing import EGO, NETWORKS  # noqa: E402

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import logging
 import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -65,7 +67,7 @@ def test_compiled_build_is_cached_and_solves_as_the_interpreted_one(
     assert not _ocp(codegen="cached").compiled  # nothing cached yet: interpreted
     built = _ocp(codegen="build")
     assert built.compiled
-    assert len(list(cache.iterdir())) == 1
+    assert len([d for d in cache.iterdir() if d.is_dir()]) == 1  # and its lock file
     assert not list(cwd.iterdir())  # CasADi's generated sources stayed in the build folder
     loaded = _ocp(codegen="cached")
     assert loaded.compiled
@@ -133,3 +135,32 @@ def test_only_the_newest_builds_are_kept(tmp_path: Path) -> None:
     solver_cache._evict(tmp_path, solver_cache.KEEP_BUILDS)
     kept = sorted(d.name for d in tmp_path.iterdir())
     assert kept == [f"key{i:02d}" for i in range(3, solver_cache.KEEP_BUILDS + 3)]
+
+
+def test_the_default_build_comes_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(solver_cache.CODEGEN_ENV, "off")
+    assert OcpConfig().codegen == "off"
+    monkeypatch.delenv(solver_cache.CODEGEN_ENV)
+    assert OcpConfig().codegen == solver_cache.DEFAULT_CODEGEN == "build"
+    monkeypatch.setenv(solver_cache.CODEGEN_ENV, "sometimes")
+    with pytest.raises(ValueError, match=solver_cache.CODEGEN_ENV):
+        OcpConfig()
+
+
+@pytest.mark.slow  # compiles C code
+@pytest.mark.skipif(solver_cache.find_compiler() is None, reason="no C compiler")
+def test_a_build_waits_for_another_process_compiling_the_same_key(cache: Path) -> None:
+    key = solver_cache.cache_key(_ocp(codegen="off")._identity())
+    script = ("import sys; sys.path.insert(0, sys.argv[1]); "
+              "from tests.control.test_solver_cache import _ocp; "
+              "print(_ocp(codegen='build').compiled)")
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "UDMC_SUMO_CACHE": str(cache.parent)}
+    procs = [subprocess.Popen([sys.executable, "-c", script, root], env=env, cwd=cache.parent,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outputs = [p.communicate(timeout=600) for p in procs]
+    assert [out.strip() for out, _ in outputs] == ["True", "True"]
+    compiles = sum(err.count("compiling the OCP") for _, err in outputs)
+    assert compiles == 1, [err for _, err in outputs]
+    assert [d.name for d in cache.iterdir() if d.is_dir()] == [key]

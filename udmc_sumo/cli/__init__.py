@@ -19,6 +19,7 @@ from typing import Any
 from udmc_sumo import __version__
 from udmc_sumo.cli import benchmark, compare, identify, listing, plot, run, sweep
 from udmc_sumo.cli.common import EXIT_BAD_INPUT, EXIT_RUN_FAILED, OneLineParser, UsageError
+from udmc_sumo.cli.driver_options import apply_codegen
 from udmc_sumo.experiments.signals import Interrupted, catch_interrupts
 
 log = logging.getLogger("udmc_sumo")
@@ -78,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
+    apply_codegen(args)
     verbose = getattr(args, "verbose", False)
     if not logging.getLogger().handlers:  # else basicConfig is a no-op: no stderr copy to leak
         logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,

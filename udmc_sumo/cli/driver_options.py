@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from udmc_sumo.cli.common import UsageError, integer_arg, number_arg
 from udmc_sumo.drivers import UDMC_PRESETS
@@ -40,6 +41,27 @@ def add_driver_options(parser: argparse.ArgumentParser) -> None:
                                         "--track-agents")
     udmc.add_argument("--solver", choices=("ipopt", "fatrop"), default=None,
                       help="NLP solver (default: fatrop, retried with ipopt on failure)")
+
+
+CODEGEN_CHOICES = ("off", "cached", "build")
+"""``control.solver_cache.CODEGEN_MODES`` (not imported: that module imports casadi)."""
+
+
+def add_codegen_option(parser: argparse.ArgumentParser) -> None:
+    """``--codegen``: how a UDMC driver's OCP is built, for this command and its workers."""
+    parser.add_argument(
+        "--codegen", choices=CODEGEN_CHOICES, default=None,
+        help="UDMC's OCP compiled to C: build (default; compiled once per configuration into "
+             "the solver cache, about 40 s, then every run solves twice as fast), cached (only "
+             "if already compiled), off (interpreted); default: $UDMC_SUMO_CODEGEN, else build")
+
+
+def apply_codegen(args: argparse.Namespace) -> None:
+    """A ``--codegen`` given becomes ``$UDMC_SUMO_CODEGEN`` (``OcpConfig.codegen``'s default),
+    so the worker processes of a sweep build their OCPs the same way. Not a driver option: the
+    build does not change the numbers, so it stays out of variant labels and trial keys."""
+    if getattr(args, "codegen", None) is not None:
+        os.environ["UDMC_SUMO_CODEGEN"] = args.codegen
 
 
 def driver_options(args: argparse.Namespace) -> dict[str, object]:

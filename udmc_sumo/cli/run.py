@@ -17,7 +17,7 @@ from udmc_sumo.cli.common import (
     positive_seconds,
     seed_arg,
 )
-from udmc_sumo.cli.driver_options import add_driver_options, driver_options
+from udmc_sumo.cli.driver_options import add_codegen_option, add_driver_options, driver_options
 from udmc_sumo.cli.plant_options import add_plant_options, plant_config
 
 
@@ -47,6 +47,7 @@ def add_parser(sub: Any) -> None:
                           "\"--fcd-output fcd.xml --device.ssm.probability 1\"")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     add_driver_options(run)
+    add_codegen_option(run)
     add_plant_options(run)
     add_verbose(run)
     run.set_defaults(func=command)

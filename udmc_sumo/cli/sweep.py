@@ -16,6 +16,7 @@ from udmc_sumo.cli.common import (
     out_dir_arg,
     positive_seconds,
 )
+from udmc_sumo.cli.driver_options import add_codegen_option
 
 
 def seeds_arg(text: str) -> tuple[int, ...]:
@@ -57,6 +58,7 @@ def add_execution_options(p: argparse.ArgumentParser, max_time: bool = True) -> 
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the trials recorded as failed (time-out, died, error)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_codegen_option(p)
     add_verbose(p)
 
 

@@ -114,11 +114,12 @@ class OcpConfig:
     paper_solver_options: bool = False
     """Use the authors' IPOPT options (tol 1e-8, acceptable_tol 1e-8), for comparisons."""
     potentials: PotentialConfig = field(default_factory=PotentialConfig)
-    codegen: str = "cached"
+    codegen: str = field(default_factory=solver_cache.default_codegen)
     """The NLP's functions compiled to C (``control.solver_cache``): ``off`` (interpreted),
     ``cached`` (compiled when the on-disk cache holds this configuration's build, else
-    interpreted) or ``build`` (compile and cache it when missing, once; interpreted, with a
-    warning, without a C compiler). Compiled and interpreted solves give the same numbers."""
+    interpreted) or ``build`` (compile and cache it when missing, once, about 40 s;
+    interpreted, with a warning, without a C compiler). Compiled and interpreted solves give
+    the same numbers. Default: ``$UDMC_SUMO_CODEGEN``, else ``build``."""
 
     def __post_init__(self) -> None:
         for name in ("horizon", "max_iter", "line_slots", "fatrop_max_iter"):
@@ -237,11 +238,8 @@ class UdmcOcp:
         self._index_helpers()
         self._expressions: dict[str, ca.SX] | None = None
         key = solver_cache.cache_key(self._identity())
-        cached = None
-        if c.codegen != "off":
-            cached = solver_cache.load(key, retry_fallback=lambda: self._retry_solver({}))
-        if cached is None:
-            cached = solver_cache.build(key, self._symbolic_solvers, c.codegen == "build")
+        cached = solver_cache.obtain(key, c.codegen, self._symbolic_solvers,
+                                     retry_fallback=lambda: self._retry_solver({}))
         self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
         self.compiled = cached.compiled
 

@@ -11,19 +11,26 @@ The key hashes everything that determines the NLP and its solvers: the OCP, vehi
 configurations, the control period, CasADi's version and the source of the modules the NLP is
 built from (``control/`` and ``vehicle.py``), so an edited cost term never meets a stale build.
 The cache lives in ``$UDMC_SUMO_CACHE/solvers`` (default ``~/.cache/udmc-sumo/solvers``), one
-folder per key, written under a temporary name and renamed.
+folder per key, written under a temporary name and renamed. Processes that need the same missing
+build (a sweep's workers) take turns on a lock file: one compiles, the others then load it.
+
+``OcpConfig.codegen``'s default is ``$UDMC_SUMO_CODEGEN``, else ``build``: compiling costs about
+40 s once per configuration (and after each edit of ``control/``), and every later episode then
+solves in half the time (``ml_acc``: 2.5 -> 1.2 ms a solve), which an episode of a minute
+already repays; ``udmc-sumo run/sweep/benchmark --codegen`` set it for a command.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import logging
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -36,6 +43,10 @@ log = logging.getLogger(__name__)
 CODEGEN_MODES = ("off", "cached", "build")
 """``off``: the interpreted build; ``cached``: the compiled build when the cache holds it, else
 the interpreted one; ``build``: compile what the cache lacks (tens of seconds, once)."""
+CODEGEN_ENV = "UDMC_SUMO_CODEGEN"
+"""Environment variable holding the default of ``OcpConfig.codegen`` (one of
+``CODEGEN_MODES``), read when an ``OcpConfig`` is made; inherited by worker processes."""
+DEFAULT_CODEGEN = "build"
 COMPILERS = ("gcc", "cc", "clang")
 """C compilers tried, in this order."""
 COMPILER_FLAGS = ("-O1", "-ffp-contract=off")
@@ -84,6 +95,15 @@ class SolverSet:
     compiled: bool
 
 
+def default_codegen() -> str:
+    """``$UDMC_SUMO_CODEGEN`` when set (checked), else ``DEFAULT_CODEGEN``."""
+    mode = os.environ.get(CODEGEN_ENV, "").strip() or DEFAULT_CODEGEN
+    if mode not in CODEGEN_MODES:
+        raise ValueError(f"${CODEGEN_ENV} must be one of {', '.join(CODEGEN_MODES)}, "
+                         f"got {mode!r}")
+    return mode
+
+
 def cache_dir() -> Path:
     """``$UDMC_SUMO_CACHE/solvers``, else ``~/.cache/udmc-sumo/solvers``."""
     root = os.environ.get("UDMC_SUMO_CACHE")
@@ -125,6 +145,35 @@ def jit_options(compiler: str, directory: Path) -> dict[str, Any]:
                             "directory": str(directory), "cleanup": False, "verbose": False}}
 
 
+def obtain(key: str, mode: str, make: Callable[[dict[str, Any]], SolverSet],
+           retry_fallback: Callable[[], ca.Function]) -> SolverSet:
+    """The solvers of ``key`` as ``mode`` (one of ``CODEGEN_MODES``) asks: read from the cache,
+    compiled into it (``build``; one process at a time per key) or ``make({})``, interpreted."""
+    if mode == "off":
+        return make({})
+    cached = load(key, retry_fallback)
+    if cached is not None:
+        return cached
+    if mode != "build" or find_compiler() is None:
+        return build(key, make, with_compiler=mode == "build")
+    with _key_lock(key):
+        # Another process may have compiled it while this one waited for the lock.
+        return load(key, retry_fallback) or build(key, make, with_compiler=True)
+
+
+@contextlib.contextmanager
+def _key_lock(key: str) -> Iterator[None]:
+    """An exclusive lock on ``key``'s build, across processes (released when it closes)."""
+    base = cache_dir()
+    base.mkdir(parents=True, exist_ok=True)
+    with open(base / f".{key}.lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def build(key: str, make: Callable[[dict[str, Any]], SolverSet], with_compiler: bool
           ) -> SolverSet:
     """``make(jit_options)`` compiled and saved under ``key`` when ``with_compiler``, else (or
@@ -137,12 +186,15 @@ def build(key: str, make: Callable[[dict[str, Any]], SolverSet], with_compiler: 
         with tempfile.TemporaryDirectory(prefix="udmc-jit-") as tmp:
             try:
                 t0 = time.perf_counter()
+                log.warning("compiling the OCP's solvers with %s into %s (once per "
+                            "configuration, about 40 s; --codegen off or cached skips it)",
+                            compiler, cache_dir())
                 # CasADi writes some of its generated sources to the working directory.
                 with contextlib.chdir(tmp):
                     solvers = make(jit_options(compiler, Path(tmp)))
                 save(key, solvers)
-                log.info("OCP compiled with %s in %.0f s and cached (%s)", compiler,
-                         time.perf_counter() - t0, key)
+                log.warning("OCP compiled in %.0f s and cached (%s)",
+                            time.perf_counter() - t0, key)
                 return solvers
             except RuntimeError as exc:  # the compiler failed: the interpreter still works
                 log.warning("compiling the OCP failed (%s): its functions stay interpreted", exc)
@@ -196,3 +248,4 @@ def _evict(base: Path, keep: int) -> None:
                     key=lambda d: d.stat().st_mtime, reverse=True)
     for old in builds[keep:]:
         shutil.rmtree(old, ignore_errors=True)
+        (base / f".{old.name}.lock").unlink(missing_ok=True)
