@@ -133,3 +133,18 @@ def test_projection_with_hint_never_jumps_to_the_other_pass(
         s_hint = s_est
 
 
+
+
+@pytest.mark.parametrize("name", ["roundabout", "ml_acc"])
+def test_projection_of_many_points_is_each_points_projection(
+        paths: dict[str, ReferencePath], name: str) -> None:
+    path = paths[name]
+    rng = np.random.default_rng(3)
+    for s0 in np.linspace(0.0, path.length, 15):
+        pts = path.position(np.clip(s0 + rng.uniform(-20, 60, 9), 0, path.length)) \
+            + rng.normal(0.0, 3.0, (9, 2))
+        for hint, window in ((None, None), (s0, None), (s0, 60.0)):
+            s, r = path.local_coordinates_many(pts, s_hint=hint, window=window)
+            one = [path.local_coordinates(p, s_hint=hint, window=window) for p in pts]
+            assert s.shape == r.shape == (9,)
+            assert list(zip(s.tolist(), r.tolist(), strict=True)) == one  # bit for bit

@@ -75,17 +75,19 @@ def leader_index(path: ReferencePath, vehicles: tuple[Agent, ...], s0: float,
                  leader_range: float) -> int | None:
     """Index of the nearest vehicle ahead on the path within ``leader_range`` [m], in the ego's
     lane and moving the same way."""
+    if not vehicles:
+        return None
+    s_all, d_all = path.local_coordinates_many(np.array([a.pose[:2] for a in vehicles]),
+                                               s_hint=s0, window=leader_range)
     best: tuple[float, int] | None = None
-    for i, a in enumerate(vehicles):
-        s, d = path.local_coordinates(a.pose[:2], s_hint=s0, window=leader_range)
-        if not 0.0 < s - s0 <= leader_range:
-            continue
+    for i in np.flatnonzero((s_all - s0 > 0.0) & (s_all - s0 <= leader_range)):
+        s, d, a = float(s_all[i]), float(d_all[i]), vehicles[i]
         if abs(d) > 0.5 * path.lane_at(s).width + LEADER_LANE_MARGIN:
             continue
         if math.cos(a.pose[2] - float(path.heading_at(s))) < LEADER_SAME_WAY_COS:
             continue
         if best is None or s < best[0]:
-            best = (s, i)
+            best = (s, int(i))
     return None if best is None else best[1]
 
 

@@ -90,17 +90,29 @@ def _line_kind(lane: Lane, side: str, vclass: str) -> int:
     return int(LineKind.CROSSABLE if ok else LineKind.NON_CROSSABLE)
 
 
-def _edges_in_path_frame(lane: Lane, p: np.ndarray, path_heading: float
-                         ) -> tuple[float, float, float]:
-    """(left, right) edge offsets of ``lane`` from point ``p`` along the path's normal [m],
-    and the lane's heading there minus the path's [rad]."""
-    ls, r = lane.local_coordinates(p)
-    tilt = wrap_angle(lane.heading_at(min(max(ls, 0.0), lane.length)) - path_heading)
-    # The edges run along the lane: measured along the path's normal they are 1/cos(tilt)
-    # farther (a lane change tilts the path by a few degrees at most; guard anyway).
-    c = max(math.cos(tilt), 0.5)
-    half = 0.5 * lane.width
-    return (half - r) / c, (-half - r) / c, tilt
+def _edges_in_path_frame(lanes: Sequence[Lane], points: np.ndarray, path_headings: np.ndarray
+                         ) -> list[tuple[float, float, float]]:
+    """For each ``lanes[i]`` and point ``points[i]``: the (left, right) edge offsets of the lane
+    from the point along the path's normal [m], and the lane's heading there minus the path's
+    ``path_headings[i]`` [rad]. Each lane projects all its points at once."""
+    ls, r = np.zeros(len(lanes)), np.zeros(len(lanes))
+    lane_heading = np.zeros(len(lanes))
+    groups: dict[int, list[int]] = {}
+    for i, lane in enumerate(lanes):
+        groups.setdefault(id(lane), []).append(i)
+    for idx in groups.values():
+        lane = lanes[idx[0]]
+        ls[idx], r[idx] = lane.local_coordinates_many(points[idx])
+        lane_heading[idx] = lane.heading_at(np.clip(ls[idx], 0.0, lane.length))
+    out = []
+    for i, lane in enumerate(lanes):
+        tilt = wrap_angle(float(lane_heading[i]) - float(path_headings[i]))
+        # The edges run along the lane: measured along the path's normal they are 1/cos(tilt)
+        # farther (a lane change tilts the path by a few degrees at most; guard anyway).
+        c = max(math.cos(tilt), 0.5)
+        half, ri = 0.5 * lane.width, float(r[i])
+        out.append(((half - ri) / c, (-half - ri) / c, tilt))
+    return out
 
 
 def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[float] | np.ndarray,
@@ -133,33 +145,40 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
     turn = np.zeros(n, dtype=np.int64)
     nr = int(LineKind.NON_CROSSABLE)
     points, headings = path.position(s_arr), path.heading_at(s_arr)
+    lanes = [path.road_lane_at(float(s)) for s in s_arr]
+    own = _edges_in_path_frame(lanes, points, headings)
+    lines: list[list[tuple[float, int]]] = []
+    outer: list[tuple[int, Lane, str]] = []  # (point, neighbour lane, side) of real lines
     for i, s in enumerate(s_arr):
-        p, hp = points[i], float(headings[i])
-        lane = path.road_lane_at(s)
-        left, right, tilt = _edges_in_path_frame(lane, p, hp)
+        lane, (left, right, tilt) = lanes[i], own[i]
         width[i], own_l[i], own_r[i] = lane.width, left, right
         if lane.is_internal or abs(tilt) > cfg.max_tilt:
             virtual[i] = True
             rg = 0.5 * lane.width + cfg.r_offset
-            lines = [(rg, nr), (-rg, nr)]
-        else:
-            lk, rk = _line_kind(lane, "left", cfg.vclass), _line_kind(lane, "right", cfg.vclass)
-            turn[i] = path.turn_ahead(float(s), cfg.turn_lookahead, cfg.turn_angle, network)
-            if turn[i]:
-                lk = rk = nr
-            lines = [(left, lk), (right, rk)]
-            lines += _outer_lines(network, lane, p, hp, cfg.vclass)
-        if len(lines) > slots:
-            lines = sorted(lines, key=lambda t: abs(t[0]))[:slots]
-        lines.sort(key=lambda t: -t[0])
-        for j, (off, k) in enumerate(lines):
+            lines.append([(rg, nr), (-rg, nr)])
+            continue
+        lk, rk = _line_kind(lane, "left", cfg.vclass), _line_kind(lane, "right", cfg.vclass)
+        turn[i] = path.turn_ahead(float(s), cfg.turn_lookahead, cfg.turn_angle, network)
+        if turn[i]:
+            lk = rk = nr
+        lines.append([(left, lk), (right, rk)])
+        outer += [(i, nb, side) for nb, side in _neighbours(network, lane)]
+    edges = _edges_in_path_frame([nb for _, nb, _ in outer], points[[i for i, _, _ in outer]],
+                                 headings[[i for i, _, _ in outer]])
+    for (i, nb, side), (nl, nrr, _) in zip(outer, edges, strict=True):
+        lines[i].append((nl if side == "left" else nrr, _line_kind(nb, side, cfg.vclass)))
+    for i, point_lines in enumerate(lines):
+        if len(point_lines) > slots:
+            point_lines = sorted(point_lines, key=lambda t: abs(t[0]))[:slots]
+        point_lines.sort(key=lambda t: -t[0])
+        for j, (off, k) in enumerate(point_lines):
             offset[i, j], kind[i, j] = off, k
     return LaneLines(offset, kind, width, own_l, own_r, virtual, turn)
 
 
-def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vclass: str
-                 ) -> list[tuple[float, int]]:
-    """Outer lines of the same-direction neighbour lanes, walking out on both sides."""
+def _neighbours(network: RoadNetwork, lane: Lane) -> list[tuple[Lane, str]]:
+    """The same-direction neighbour lanes whose outer lines count, walking out on both sides,
+    each with its side (``left``/``right``), nearest first on each side."""
     out = []
     for side, step in (("left", network.left_of), ("right", network.right_of)):
         cur = lane
@@ -170,7 +189,6 @@ def _outer_lines(network: RoadNetwork, lane: Lane, p: np.ndarray, hp: float, vcl
             nb = step(cur)
             if nb is None or not nb.is_vehicle_lane:
                 break
-            nl, nrr, _ = _edges_in_path_frame(nb, p, hp)
-            out.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
+            out.append((nb, side))
             cur = nb
     return out

@@ -216,7 +216,14 @@ class ReferencePath:
         positive. With ``s_hint`` only s within ``window`` [m] (default ``config.window``) of it
         is searched, so a point near a later (or earlier) part of the path that comes back close
         by does not make s jump there."""
-        p = np.asarray(xy, dtype=float)[:2]
+        s, r = self.local_coordinates_many(np.asarray(xy, dtype=float)[None, :2], s_hint, window)
+        return float(s[0]), float(r[0])
+
+    def local_coordinates_many(self, xy: np.ndarray, s_hint: float | None = None,
+                               window: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``local_coordinates`` of (m, 2) points at once (one ``s_hint`` for all): (m,) s and
+        (m,) r."""
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
         ss, pts = self.sample_s, self.sample_xy
         lo, hi = 0, len(ss) - 1
         if s_hint is not None:
@@ -229,13 +236,14 @@ class ReferencePath:
         seg = b - a
         seg_len = np.maximum(np.hypot(seg[:, 0], seg[:, 1]), 1e-12)
         u = seg / seg_len[:, None]
-        v = p - a
-        along = np.clip(v[:, 0] * u[:, 0] + v[:, 1] * u[:, 1], 0.0, seg_len)
-        foot = a + along[:, None] * u
-        dist2 = np.sum((p - foot) ** 2, axis=1)
-        j = int(np.argmin(dist2))
-        s = float(ss[lo + j] + along[j] * (ss[lo + j + 1] - ss[lo + j]) / seg_len[j])
-        r = float(u[j, 0] * v[j, 1] - u[j, 1] * v[j, 0])
+        v = p[:, None, :] - a[None]  # (m, segments, 2)
+        along = np.clip(v[..., 0] * u[:, 0] + v[..., 1] * u[:, 1], 0.0, seg_len)
+        foot = a + along[..., None] * u
+        dist2 = np.sum((p[:, None, :] - foot) ** 2, axis=2)
+        j = np.argmin(dist2, axis=1)
+        rows = np.arange(len(p))
+        s = ss[lo + j] + along[rows, j] * (ss[lo + j + 1] - ss[lo + j]) / seg_len[j]
+        r = u[j, 0] * v[rows, j, 1] - u[j, 1] * v[rows, j, 0]
         return s, r
 
     def lane_at(self, s: float) -> Lane:
