@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from udmc_sumo.identification.drive_log import STATE_COLUMNS, DriveLog, DriveLogError
 from udmc_sumo.sim.plant import IDENTIFIED, params_dict
@@ -200,6 +199,8 @@ def identify(drive: DriveLog, config: FitConfig = FitConfig()) -> FitResult:
     i_lf, i_lr = IDENTIFIED.index("lf"), IDENTIFIED.index("lr")
     wheelbase = {"type": "eq", "fun": lambda z: (z[i_lf] * p0[i_lf] + z[i_lr] * p0[i_lr]
                                                  - config.wheelbase) / config.wheelbase}
+    from scipy.optimize import minimize  # 0.5 s to import: not for every command line
+
     res = minimize(cost, np.ones(6), method="SLSQP", bounds=bounds, constraints=[wheelbase],
                    options={"maxiter": config.max_iter, "ftol": 1e-12})
     fitted = _vehicle(np.asarray(res.x), p0, guess)

@@ -48,8 +48,41 @@ def default_cache_dir() -> Path:
 
 @cache
 def netconvert_version() -> str:
-    """First line of ``netconvert --version`` (part of the cache key)."""
-    proc = subprocess.run([str(sumo_binary("netconvert")), "--version"], capture_output=True,
+    """First line of ``netconvert --version`` (part of the cache key).
+
+    Asking netconvert takes about 0.3 s, once per process; the answer is kept in the network
+    cache beside the networks, under the binary's path, size and modification time, so another
+    netconvert (or a reinstalled one) is asked again."""
+    binary = sumo_binary("netconvert")
+    memo = _version_memo(binary)
+    if memo is not None and memo.is_file():
+        known = memo.read_text().strip()
+        if known:
+            return known
+    version = _ask_netconvert_version(binary)
+    if memo is not None and version != "unknown":
+        try:
+            memo.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile("w", dir=memo.parent, delete=False) as f:
+                f.write(version + "\n")
+            os.replace(f.name, memo)
+        except OSError as exc:  # a read-only cache: ask again next time
+            log.debug("netconvert version not stored (%s)", exc)
+    return version
+
+
+def _version_memo(binary: Path) -> Path | None:
+    """Where ``binary``'s version is kept (``None``: it cannot be stat'ed)."""
+    try:
+        st = binary.stat()
+    except OSError:
+        return None
+    stamp = hashlib.sha256(f"{binary.resolve()}\0{st.st_size}\0{st.st_mtime_ns}".encode())
+    return default_cache_dir() / f".netconvert-version-{stamp.hexdigest()[:16]}"
+
+
+def _ask_netconvert_version(binary: Path) -> str:
+    proc = subprocess.run([str(binary), "--version"], capture_output=True,
                           text=True, check=False, env=_sumo_env())
     first = (proc.stdout or proc.stderr).strip().splitlines()
     return first[0] if first else "unknown"
