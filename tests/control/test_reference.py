@@ -80,3 +80,14 @@ def test_horizon_yaw_is_continuous_across_pi(nets: dict[str, RoadNetwork]) -> No
     assert abs(abs(ref[0, 2]) - math.pi) < 1e-3
 
 
+
+
+def test_the_profiles_interpolation_is_numpys_to_the_bit() -> None:
+    from udmc_sumo.control.reference import _interp
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        xp = np.cumsum(rng.uniform(0.01, 1.0, rng.integers(1, 40))) + rng.uniform(-5.0, 5.0)
+        fp = rng.uniform(0.0, 30.0, len(xp))
+        for x in [*rng.uniform(xp[0] - 1.0, xp[-1] + 1.0, 30).tolist(), *xp.tolist()]:
+            assert _interp(x, xp.tolist(), fp.tolist()) == float(np.interp(x, xp, fp))

@@ -10,6 +10,7 @@ line); the curve limit and the stop are not in the paper.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -73,22 +74,44 @@ def speed_profile(path: ReferencePath, s0: float, v0: float, target_speed: float
     v_cap = np.sqrt(np.maximum(np.minimum.accumulate(q[::-1])[::-1] - 2.0 * cfg.d_max * s_w,
                                0.0))
     half_d = 0.5 * cfg.d_max * dt
-    s = np.empty(n + 1)
-    v = np.empty(n + 1)
-    s[0], v[0] = s0, v0
+    # Python floats in the loop: ten steps of NumPy scalars cost more than the arithmetic.
+    xp, fp = s_w.tolist(), v_cap.tolist()
+    a_step, d_step, two_d = cfg.a_max * dt, cfg.d_max * dt, 2.0 * cfg.d_max
+    s_k, v_k = [s0], [v0]
     for k in range(n):
-        cap = float(np.interp(s[k] + v[k] * dt, s_w, v_cap))
+        sk, vk0 = s_k[k], v_k[k]
+        cap = _interp(sk + vk0 * dt, xp, fp)
         # Fastest next speed from which braking at d_max still ends at the goal, exactly for
         # these trapezoidal steps (s' + v'^2 / 2d <= end), so the profile stops in finite
         # steps instead of creeping up on it.
-        room = max(end - s[k] - 0.5 * v[k] * dt, 0.0)
-        stop = math.sqrt(half_d**2 + 2.0 * cfg.d_max * room) - half_d
-        vk = max(min(v[k] + cfg.a_max * dt, cap, stop), v[k] - cfg.d_max * dt, 0.0)
-        s[k + 1] = s[k] + 0.5 * (v[k] + vk) * dt
-        if s[k + 1] >= end or (vk == 0.0 and s[k + 1] >= end - _AT_GOAL):
-            s[k + 1], vk = end, 0.0
-        v[k + 1] = vk
-    return s, v
+        room = max(end - sk - 0.5 * vk0 * dt, 0.0)
+        stop = math.sqrt(half_d**2 + two_d * room) - half_d
+        vk = max(min(vk0 + a_step, cap, stop), vk0 - d_step, 0.0)
+        s_next = sk + 0.5 * (vk0 + vk) * dt
+        if s_next >= end or (vk == 0.0 and s_next >= end - _AT_GOAL):
+            s_next, vk = end, 0.0
+        s_k.append(s_next)
+        v_k.append(vk)
+    return np.array(s_k), np.array(v_k)
+
+
+def _interp(x: float, xp: list[float], fp: list[float]) -> float:
+    """``np.interp(x, xp, fp)`` of one finite ``x``, with NumPy's arithmetic (the same
+    numbers), without its call's overhead; ``xp`` ascending."""
+    if x >= xp[-1]:
+        return fp[-1]
+    if x <= xp[0]:
+        return fp[0]
+    j = bisect.bisect_right(xp, x) - 1
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if math.isnan(value):
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(value) and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
 
 
 def reference_horizon(path: ReferencePath, s0: float, v0: float, target_speed: float,
