@@ -1,6 +1,6 @@
 """Wall time of the UDMC Driver's step: our solver configuration against the paper's.
 
-    python scripts/bench_controller.py [--json FILE] [--max-time S] [--codegen MODE]
+    python scripts/bench_controller.py [--json FILE] [--max-time S] [--codegen MODE] [--rti]
                                        [--agents N,N,...] [SCENARIO ...]
 
 Runs the four built-in scenarios (default) with the ``udmc`` driver in closed loop, its OCP
@@ -79,7 +79,8 @@ class RecordingUDMC(UDMCDriver):
 
 def paper_config(ours: OcpConfig) -> OcpConfig:
     """The paper's solver configuration, interpreted as the authors ran it."""
-    return replace(ours, solver="ipopt", max_iter=30, paper_solver_options=True, codegen="off")
+    return replace(ours, solver="ipopt", max_iter=30, paper_solver_options=True, codegen="off",
+                   rti=False)
 
 
 def replay(driver: RecordingUDMC, config: OcpConfig
@@ -171,6 +172,8 @@ def main() -> int:
                     help="cut each episode after S simulated seconds")
     ap.add_argument("--codegen", default="build", choices=CODEGEN_MODES,
                     help="our OCP's build (OcpConfig.codegen; default: compiled, cached)")
+    ap.add_argument("--rti", action="store_true",
+                    help="our OCP as a real-time iteration (OcpConfig.rti: one SQP step a step)")
     ap.add_argument("--agents", default="0,10,20,30", metavar="N,N,...",
                     help="agent counts of the growth replay")
     args = ap.parse_args()
@@ -184,7 +187,8 @@ def main() -> int:
     paper_terms: list[dict[str, float]] = []
     print(f"{'scenario':<12} {'steps':>6} {'end':>10}  {'ours p50/p99/max ms':>24}  "
           f"{'interpreted p50/p99/max':>24}  {'paper p50/p99/max ms':>24}  paper fails")
-    config = UdmcConfig(ocp=replace(OcpConfig(), codegen=args.codegen))
+    ours = replace(OcpConfig(), codegen=args.codegen)
+    config = UdmcConfig(ocp=replace(ours, rti=True) if args.rti else ours)
     for name in args.scenarios:
         driver = RecordingUDMC(config)
         result = run_episode(load_scenario(name), driver, max_time=args.max_time)

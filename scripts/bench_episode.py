@@ -15,7 +15,9 @@ factor (simulated time over wall time), ``startup_s`` (from ``run_episode``'s st
 control step, the episode's own summary field), and each part's milliseconds per step and share
 of the loop. The imports of a fresh interpreter are timed once in a subprocess. A driver spec is
 ``NAME[:key=value,...]`` (values as Python literals or strings, e.g. ``udmc:preset=paper``;
-``codegen`` sets ``OcpConfig.codegen``).
+``codegen`` and ``rti`` set those fields of ``OcpConfig``, e.g. ``udmc:rti=True``). Each run's
+outcome (end reason, collisions, rule violations, travel time) is printed beside its times, so
+a faster configuration is judged by what it drives too.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ from udmc_sumo.vehicle import VehicleParams
 ROOT = Path(__file__).resolve().parents[1]
 DT = 0.05
 """The control period ``run_episode`` uses by default [s]."""
+OCP_FIELDS = ("codegen", "rti")
+"""Driver-spec keys that set fields of the Driver's ``OcpConfig`` (``rti``: a checkout with it)."""
 PARTS = ("sumo", "observe", "driver", "metrics", "ego")
 DRIVER_PARTS = ("prep", "solve", "driver_rest")
 IMPORTS = ("udmc_sumo.experiments.episode", "udmc_sumo.drivers", "udmc_sumo.control.udmc",
@@ -147,10 +151,11 @@ def warm_solver_cache(driver: Any) -> bool | None:
 
 def run_one(scenario: str, spec: str, max_time: float | None) -> dict[str, Any]:
     name, options = parse_driver(spec)
-    codegen = options.pop("codegen", None)  # not a driver option: set on its OcpConfig
+    # Not driver options: set on its OcpConfig.
+    ocp_fields = {k: options.pop(k) for k in OCP_FIELDS if k in options}
     driver = make_driver(name, **options)
-    if codegen is not None:
-        driver.config = replace(driver.config, ocp=replace(driver.config.ocp, codegen=codegen))
+    if ocp_fields:
+        driver.config = replace(driver.config, ocp=replace(driver.config.ocp, **ocp_fields))
     compiled = warm_solver_cache(driver)
     timers, loop_wall = LoopTimers(), []
     with instrumented(timers, loop_wall):
@@ -165,7 +170,8 @@ def run_one(scenario: str, spec: str, max_time: float | None) -> dict[str, Any]:
         ms["driver_rest"] = ms["driver"] - ms["prep"] - ms["solve"]
     ms["other"] = 1e3 * loop_s / n - sum(ms[p] for p in PARTS)
     return {"scenario": scenario, "driver": spec, "compiled": compiled,
-            "end_reason": s["end_reason"],
+            "end_reason": s["end_reason"], "collisions": s["collisions"],
+            "rule_violations": s["rule_violations"], "travel_time_s": s.get("travel_time_s"),
             "steps": len(steps), "sim_time_s": s["sim_time_s"], "wall_time_s": s["wall_time_s"],
             "startup_s": s.get("startup_s"), "loop_s": round(loop_s, 3),
             "rtf_loop": s["sim_time_s"] / loop_s, "rtf_episode": s["sim_time_s"] / s["wall_time_s"],
@@ -193,7 +199,9 @@ def report(r: dict[str, Any]) -> str:
             f"{r['steps']:>5} steps "
             f"{r['sim_time_s']:6.2f} s sim | loop {r['loop_s']:6.2f} s = {r['rtf_loop']:5.1f}x "
             f"real time, episode {r['wall_time_s']:6.2f} s = {r['rtf_episode']:5.1f}x, "
-            f"startup {startup}\n    ms/step: {loop_ms:.2f} = {split}")
+            f"startup {startup}\n    outcome: {r['collisions']} collision(s), "
+            f"{r['rule_violations']} rule violation(s), travel time {r['travel_time_s']} s"
+            f"\n    ms/step: {loop_ms:.2f} = {split}")
 
 
 def main() -> int:

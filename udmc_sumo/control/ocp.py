@@ -35,6 +35,8 @@ NXA = NX + NU
 """The NLP's stage state: the vehicle state plus the previous input, so the input-rate limit is
 a constraint of one stage (``u_k - x~_k[6:]``), which structure-exploiting solvers require."""
 _IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_RTI_DONE = "Maximum_Iterations_Exceeded"
+"""sqpmethod's status after its one iteration: the real-time iteration's normal end."""
 SOLVERS = ("fatrop", "ipopt")
 VEHICLE_SHAPES = ("ellipse", "double-circle")
 _PARKED_M = 1e3
@@ -109,6 +111,12 @@ class OcpConfig:
     both counts. Fatrop is about twice as fast but fails more often in crowded scenes."""
     max_iter: int = 30
     """IPOPT's iteration limit (the authors used 30)."""
+    rti: bool = False
+    """Real-time iteration instead of ``solver``: one SQP step a control period from the
+    shifted previous plan and multipliers (CasADi's ``sqpmethod``, exact Hessian regularised,
+    OSQP for the QP); a failed step is retried as ``ipopt_retry`` says. Not clean: on the
+    eight built-in scenarios it collided twice and timed out in three (the full solve: all
+    eight clean), one step being too weak against the steep fields (a red light's)."""
     tol: float = 1e-6
     """Solver tolerance [-]."""
     paper_solver_options: bool = False
@@ -129,7 +137,7 @@ class OcpConfig:
         check_choice(self, "vehicle_shape", VEHICLE_SHAPES)
         check_choice(self, "solver", SOLVERS)
         check_choice(self, "codegen", solver_cache.CODEGEN_MODES)
-        for name in ("use_ttc", "ipopt_retry", "paper_solver_options"):
+        for name in ("use_ttc", "ipopt_retry", "paper_solver_options", "rti"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"OcpConfig.{name} must be True or False, "
                                  f"got {getattr(self, name)!r}")
@@ -250,14 +258,16 @@ class UdmcOcp:
 
     def _symbolic_solvers(self, jit: dict[str, Any]) -> solver_cache.SolverSet:
         c, nlp = self.config, self._nlp
-        solver = ca.nlpsol("udmc", c.solver, nlp, {**self._solver_options(), **jit})
-        retry = self._retry_solver(jit) if c.solver == "fatrop" and c.ipopt_retry else None
+        method = "sqpmethod" if c.rti else c.solver
+        solver = ca.nlpsol("udmc", method, nlp, {**self._solver_options(), **jit})
+        retry = (self._retry_solver(jit) if (c.solver == "fatrop" or c.rti) and c.ipopt_retry
+                 else None)
         terms = ca.Function("terms", [nlp["x"], nlp["p"]], [self._term_totals], jit)
         return solver_cache.SolverSet(solver, retry, terms, compiled=bool(jit))
 
     def _retry_solver(self, jit: dict[str, Any]) -> ca.Function:
         # A cold IPOPT (no multipliers from fatrop to warm it): standard barrier start.
-        retry_opts = self._solver_options(replace(self.config, solver="ipopt"))
+        retry_opts = self._solver_options(replace(self.config, solver="ipopt", rti=False))
         retry_opts["ipopt"].update({"warm_start_init_point": "no", "mu_init": 1e-1})
         return ca.nlpsol("udmc_retry", "ipopt", self._nlp, {**retry_opts, **jit})
 
@@ -317,6 +327,12 @@ class UdmcOcp:
     def _solver_options(self, config: OcpConfig | None = None) -> dict[str, Any]:
         c = config or self.config
         common: dict[str, Any] = {"print_time": False, "error_on_fail": False}
+        if c.rti:
+            return {**common, "max_iter": 1, "convexify_strategy": "regularize",
+                    "print_header": False, "print_iteration": False, "print_status": False,
+                    "qpsol": "osqp", "qpsol_options": {
+                        "error_on_fail": False,
+                        "osqp": {"verbose": False, "eps_abs": c.tol, "eps_rel": c.tol}}}
         if c.solver == "fatrop":
             return {**common, "structure_detection": "auto", "equality": self._g_eq,
                     "fatrop": {"print_level": 0, "max_iter": c.fatrop_max_iter, "tol": c.tol,
@@ -382,10 +398,10 @@ class UdmcOcp:
         w0 = np.clip(w0, lbx, ubx)
         args: dict[str, Any] = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx,
                                 "lbg": self._lbg, "ubg": self._ubg}
-        if lam_g is not None and self.config.solver == "ipopt":
+        if lam_g is not None and (self.config.solver == "ipopt" or self.config.rti):
             args["lam_g0"] = lam_g
         t0 = time.perf_counter()
-        sol, success, status, iters = self._run(self._solver, args)
+        sol, success, status, iters = self._run(self._solver, args, self.config.rti)
         if not success and self._retry is not None:
             sol, success, retry_status, more = self._run(self._retry, args)
             status, iters = f"fatrop: {status}; ipopt: {retry_status}", iters + more
@@ -411,11 +427,13 @@ class UdmcOcp:
         return {t.name: float(v) for t, v in zip(self.terms, values, strict=True)}
 
     @staticmethod
-    def _run(solver: ca.Function, args: dict[str, Any]) -> tuple[dict, bool, str, int]:
+    def _run(solver: ca.Function, args: dict[str, Any], rti: bool = False
+             ) -> tuple[dict, bool, str, int]:
         sol = solver(**args)
         stats = solver.stats()
         status = str(stats.get("return_status", stats.get("success", "")))
-        success = bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
+        success = (bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
+                   or (rti and status == _RTI_DONE))
         if not np.all(np.isfinite(np.asarray(sol["x"]))):
             success, status = False, f"{status} (non-finite solution)"
         return sol, success, status, int(stats.get("iter_count", 0))
