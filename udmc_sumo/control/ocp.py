@@ -114,9 +114,10 @@ class OcpConfig:
     rti: bool = False
     """Real-time iteration instead of ``solver``: one SQP step a control period from the
     shifted previous plan and multipliers (CasADi's ``sqpmethod``, exact Hessian regularised,
-    OSQP for the QP); a failed step is retried as ``ipopt_retry`` says. Not clean: on the
-    eight built-in scenarios it collided twice and timed out in three (the full solve: all
-    eight clean), one step being too weak against the steep fields (a red light's)."""
+    OSQP for the QP); a failed step is retried as ``ipopt_retry`` says. Not clean: of the
+    eight built-in scenarios it drove one cleanly, collided in three and timed out in three
+    (the full solve: all eight clean); one step is too weak against the steep fields (it ran
+    a hand-built red light the full solve stops at)."""
     tol: float = 1e-6
     """Solver tolerance [-]."""
     paper_solver_options: bool = False
