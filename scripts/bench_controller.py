@@ -187,8 +187,8 @@ def main() -> int:
     paper_terms: list[dict[str, float]] = []
     print(f"{'scenario':<12} {'steps':>6} {'end':>10}  {'ours p50/p99/max ms':>24}  "
           f"{'interpreted p50/p99/max':>24}  {'paper p50/p99/max ms':>24}  paper fails")
-    ours = replace(OcpConfig(), codegen=args.codegen)
-    config = UdmcConfig(ocp=replace(ours, rti=True) if args.rti else ours)
+    ocp_config = replace(OcpConfig(), codegen=args.codegen)
+    config = UdmcConfig(ocp=replace(ocp_config, rti=True) if args.rti else ocp_config)
     for name in args.scenarios:
         driver = RecordingUDMC(config)
         result = run_episode(load_scenario(name), driver, max_time=args.max_time)

@@ -14,7 +14,7 @@ _TESTS = str(Path(__file__).resolve().parent)
 if _TESTS not in sys.path:
     sys.path.insert(1, _TESTS)
 
-# A clean machine (CI) would compile every OCP configuration the tests make (about 40 s each):
+# A clean machine (CI) would compile every OCP configuration the tests make (a minute each):
 # they use what the solver cache already holds, else the interpreted build (the same numbers).
 # The solver cache's own tests ask for builds explicitly, into a temporary cache.
 os.environ.setdefault("UDMC_SUMO_CODEGEN", "cached")

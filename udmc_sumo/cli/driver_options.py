@@ -51,8 +51,8 @@ def add_codegen_option(parser: argparse.ArgumentParser) -> None:
     """``--codegen``: how a UDMC driver's OCP is built, for this command and its workers."""
     parser.add_argument(
         "--codegen", choices=CODEGEN_CHOICES, default=None,
-        help="UDMC's OCP compiled to C: build (default; compiled once per configuration into "
-             "the solver cache, about 40 s, then every run solves twice as fast), cached (only "
+        help="UDMC's OCP compiled to C: build (compiled once per configuration into the "
+             "solver cache, about a minute, then every run solves twice as fast), cached (only "
              "if already compiled), off (interpreted); default: $UDMC_SUMO_CODEGEN, else build")
 
 

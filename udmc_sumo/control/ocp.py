@@ -126,7 +126,7 @@ class OcpConfig:
     codegen: str = field(default_factory=solver_cache.default_codegen)
     """The NLP's functions compiled to C (``control.solver_cache``): ``off`` (interpreted),
     ``cached`` (compiled when the on-disk cache holds this configuration's build, else
-    interpreted) or ``build`` (compile and cache it when missing, once, about 40 s;
+    interpreted) or ``build`` (compile and cache it when missing, once, about a minute;
     interpreted, with a warning, without a C compiler). Compiled and interpreted solves give
     the same numbers. Default: ``$UDMC_SUMO_CODEGEN``, else ``build``."""
 

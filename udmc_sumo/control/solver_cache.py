@@ -14,10 +14,12 @@ The cache lives in ``$UDMC_SUMO_CACHE/solvers`` (default ``~/.cache/udmc-sumo/so
 folder per key, written under a temporary name and renamed. Processes that need the same missing
 build (a sweep's workers) take turns on a lock file: one compiles, the others then load it.
 
-``OcpConfig.codegen``'s default is ``$UDMC_SUMO_CODEGEN``, else ``build``: compiling costs about
-40 s once per configuration (and after each edit of ``control/``), and every later episode then
-solves in half the time (``ml_acc``: 2.5 -> 1.2 ms a solve), which an episode of a minute
-already repays; ``udmc-sumo run/sweep/benchmark --codegen`` set it for a command.
+``OcpConfig.codegen``'s default is ``$UDMC_SUMO_CODEGEN``, else ``build``: compiling costs 45 s
+of CPU once per configuration (and after each edit of ``control/``; 83 s of wall time on a busy
+2-core machine: the fatrop solver 28 s, the IPOPT retry 44 s, the term evaluator 7 s), and every
+later episode then solves in half the time (``ml_acc``: 2.5 -> 1.2 ms a solve, 1.4 s an
+episode). That repays itself after some 30 to 60 episodes: a sweep or a route benchmark, or a
+user's second day; ``udmc-sumo run/sweep/compare/benchmark --codegen`` set it for a command.
 """
 
 from __future__ import annotations
@@ -187,7 +189,7 @@ def build(key: str, make: Callable[[dict[str, Any]], SolverSet], with_compiler: 
             try:
                 t0 = time.perf_counter()
                 log.warning("compiling the OCP's solvers with %s into %s (once per "
-                            "configuration, about 40 s; --codegen off or cached skips it)",
+                            "configuration, about a minute; --codegen off or cached skips it)",
                             compiler, cache_dir())
                 # CasADi writes some of its generated sources to the working directory.
                 with contextlib.chdir(tmp):
