@@ -53,7 +53,8 @@ COMPILERS = ("gcc", "cc", "clang")
 """C compilers tried, in this order."""
 COMPILER_FLAGS = ("-O1", "-ffp-contract=off")
 """At -O1 the ``ml_acc`` NLPs solved in a fifth of the interpreted time, after about 30 s of
-compiling per solver (higher levels not measured)."""
+compiling per solver. -O2 and -O3 compiled the fatrop solver in 76 and 90 s (-O1: 35 s) and
+solved sig_inter's NLPs no faster (p50 1.12 and 1.09 ms, -O1 1.02 ms), to the same bits."""
 KEEP_BUILDS = 16
 """Compiled builds kept in the cache (about 30 MB each with the retry), the newest."""
 _FILES = ("solver", "retry", "terms")
