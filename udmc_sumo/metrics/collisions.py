@@ -50,13 +50,13 @@ class CollisionMonitor:
                                  np.array([a.width for a in agents]))
             hit = overlaps(ego_corners, corners)
             gap = distances(ego_corners, corners, hit)
-            for a, h, g in zip(agents, hit, gap, strict=True):
-                key = "clearance_vehicle_m" if a.kind is AgentKind.VEHICLE else \
-                    "clearance_person_m"
-                if not g >= row[key]:  # NaN-aware minimum
-                    row[key] = float(g)
-                if h:
-                    active[a.id] = {"other_kind": a.kind.value, "sources": ["geometry"]}
+            vehicle = np.array([a.kind is AgentKind.VEHICLE for a in agents])
+            for key, mask in (("clearance_vehicle_m", vehicle), ("clearance_person_m", ~vehicle)):
+                if mask.any():
+                    row[key] = float(gap[mask].min())
+            for i in np.flatnonzero(hit):
+                a = agents[i]
+                active[a.id] = {"other_kind": a.kind.value, "sources": ["geometry"]}
         # The log's "contacts" are the geometric ones only: SUMO goes on re-reporting (same
         # position, every step) a collision of a moved ego that has driven through the other car.
         row["contacts"] = ",".join(sorted(active))
