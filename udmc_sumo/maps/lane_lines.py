@@ -202,12 +202,16 @@ def lines_around(network: RoadNetwork, lane: Lane, points: np.ndarray, headings:
     held on a lane the path is leaving (``control.rules.lane_change_gap``)."""
     n = len(points)
     offset, kind = np.zeros((n, slots)), np.zeros((n, slots), dtype=np.int64)
+    neighbours = _neighbours(network, lane)
+    own = _edges_in_path_frame([lane] * n, points, headings)
+    outer = [_edges_in_path_frame([nb] * n, points, headings) for nb, _ in neighbours]
     for i in range(n):
-        p, hp = points[i], float(headings[i])
-        left, right, _ = _edges_in_path_frame(lane, p, hp)
+        left, right, _ = own[i]
         lines = [(left, _line_kind(lane, "left", vclass)),
                  (right, _line_kind(lane, "right", vclass))]
-        lines += _outer_lines(network, lane, p, hp, vclass)
+        for (nb, side), edges in zip(neighbours, outer, strict=True):
+            nl, nrr, _ = edges[i]
+            lines.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
         lines = sorted(lines, key=lambda t: abs(t[0]))[:slots]
         lines.sort(key=lambda t: -t[0])
         for j, (off, k) in enumerate(lines):
