@@ -25,6 +25,7 @@ from udmc_sumo.checks import check_choice, check_positive, check_range
 from udmc_sumo.control import solver_cache
 from udmc_sumo.control.actuators import applied_rollout, lag_factor, lagged
 from udmc_sumo.control.cost import active_terms, make_stage
+from udmc_sumo.control.param_layout import ParamLayout
 from udmc_sumo.control.potentials.config import PotentialConfig
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.vehicle import VehicleParams, step_casadi, step_numpy
@@ -157,39 +158,6 @@ class OcpConfig:
         if not isinstance(self.potentials, PotentialConfig):
             raise ValueError(f"OcpConfig.potentials must be a PotentialConfig, "
                              f"got {self.potentials!r}")
-
-
-class ParamLayout:
-    """Named blocks of the parameter vector; the host fills them by name."""
-
-    def __init__(self) -> None:
-        self.blocks: dict[str, tuple[slice, tuple[int, ...]]] = {}
-        self.size = 0
-
-    def add(self, name: str, *shape: int) -> None:
-        n = int(np.prod(shape))
-        self.blocks[name] = (slice(self.size, self.size + n), shape)
-        self.size += n
-
-    def symbol(self, p: ca.SX, name: str) -> ca.SX:
-        """Row-major view of block ``name`` as an SX matrix (or vector)."""
-        sl, shape = self.blocks[name]
-        flat = p[sl]
-        if len(shape) == 1:
-            return flat
-        rows, cols = shape[0], int(np.prod(shape[1:]))
-        return ca.reshape(flat, cols, rows).T
-
-    def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
-        out = np.zeros(self.size)
-        for name, (sl, shape) in self.blocks.items():
-            if name not in values:
-                raise KeyError(f"parameter block '{name}' missing")
-            v = np.asarray(values[name], dtype=float)
-            if v.shape != shape:
-                raise ValueError(f"parameter block '{name}': shape {v.shape}, expected {shape}")
-            out[sl] = v.ravel()
-        return out
 
 
 @dataclass(frozen=True)
