@@ -90,8 +90,10 @@ def test_a_car_standing_in_the_lane_gets_a_line_in_a_junction_or_in_a_queue(path
     # sig_inter's path is on the junction's lanes from about 65 to 80 m: no lane changes.
     assert path.in_junction(72.0) and not path.in_junction(30.0)
     in_junction = car(path, 72.0, 0.0, 0.0, 0.0)
+    entry = next(a for a, _, _ in path.junction_spans)
+    # The ego waits before the junction, not in it behind the car.
     assert standing_vehicle_line(path, [in_junction], 45.0, EGO_HALF_WIDTH, EGO_HALF_LENGTH,
-                                 CONFIG) == pytest.approx(72.0 - 2.5 - CONFIG.gap, abs=0.3)
+                                 CONFIG) == pytest.approx(entry, abs=1e-9)
     # Queued before a red light's line at 50 m: the ego stops behind it, not beside it.
     queued = car(path, 30.0, 0.0, 0.0, 0.0)
     assert line(path, queued) is None
@@ -99,6 +101,19 @@ def test_a_car_standing_in_the_lane_gets_a_line_in_a_junction_or_in_a_queue(path
                                  queue_end_s=50.0) == pytest.approx(27.5 - CONFIG.gap, abs=0.1)
     assert standing_vehicle_line(path, [queued], S0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG,
                                  queue_end_s=20.0) is None  # beyond the light's line
+
+
+def test_a_queue_reaching_back_into_a_junction_is_waited_for_before_it(path) -> None:
+    entry, exit_s, _ = path.junction_spans[0]
+    queued = car(path, exit_s + 4.0, 0.0, 90.0, 0.0)  # across the lane, 3.1 m past the exit
+    # Stopped 2 m behind it, the ego's 4.7 m would stand in the junction: the line moves to
+    # its entry, while the ego can still stop there ...
+    assert standing_vehicle_line(path, [queued], entry - 12.0, EGO_HALF_WIDTH,
+                                 EGO_HALF_LENGTH, CONFIG, v0=6.0) == pytest.approx(entry)
+    # ... and stays behind the car once it cannot (6 m/s, its front 2 m before the entry).
+    late = standing_vehicle_line(path, [queued], entry - EGO_HALF_LENGTH - 2.0, EGO_HALF_WIDTH,
+                                 EGO_HALF_LENGTH, CONFIG, v0=6.0)
+    assert late == pytest.approx(exit_s + 3.1 - CONFIG.gap, abs=0.1)
 
 
 def test_a_car_standing_on_a_lane_with_no_neighbour_gets_a_line() -> None:

@@ -111,13 +111,28 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
         return None
     line_s = best - config.gap
     if line_s > front:
-        return line_s
+        return _outside_junctions(path, line_s, front, 2.0 * half_length, v0, config)
     # Closer than the gap (crept up, or the car backed or turned into the way): still a line
     # if the ego can stop before touching; else F_VE and F_TTC must keep the distance.
     line_s = best - config.min_gap
     if line_s - front > v0 * v0 / (2.0 * config.brake_decel):
         return line_s
     return None
+
+
+def _outside_junctions(path: ReferencePath, line_s: float, front: float, length: float,
+                       v0: float, config: StandingVehicleStopConfig) -> float:
+    """``line_s``, or the entry of the junction the ego (``length`` [m] long, front at ``front``,
+    speed ``v0``) would stand in, stopped there: a queue that reaches back into a junction is
+    waited for before it, not in it, where the crossing traffic's way is (Town01: stopped in
+    the junction behind a queue, the ego was hit by the cross traffic when its light turned
+    green). Kept when the ego can no longer stop before that entry."""
+    for a, b, _ in path.junction_spans:
+        if a < line_s and line_s - length < b:
+            if a - front > v0 * v0 / (2.0 * config.brake_decel):
+                return a
+            break
+    return line_s
 
 
 def _leader_like(path: ReferencePath, vehicle: Agent, s: float, d: float) -> bool:
