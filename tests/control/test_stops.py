@@ -52,6 +52,21 @@ def test_walls_span_the_lane_on_a_straight_way_to_the_line(sig_inter) -> None:
     assert abs(stop.line_s - line_s) < 0.5
 
 
+def test_walls_enclose_an_ego_on_the_next_lane(sig_inter) -> None:
+    # Passing a car, the ego is a lane to the right of its path when the light turns red: the
+    # walls must hold it inside, not in F_TL's tangent-continued region that pushes it on.
+    path, line = sig_inter
+    line_s, _ = path.local_coordinates(line[:2])
+    s0 = line_s - 40.0
+    h = float(path.heading_at(s0))
+    beside = path.position(s0) + 3.5 * np.array([math.sin(h), -math.cos(h)])
+    left, right = light_walls(path, s0, line_s, line, HALF_WIDTH, beside)
+    assert left == pytest.approx(HALF_WIDTH, abs=0.1)
+    assert right == pytest.approx(-3.5 - HALF_WIDTH, abs=0.15)
+    stop = light_to_stop_for([red(line, 37.0)], path, s0, 5.0, HALF_WIDTH, 3.0, beside)
+    assert stop is not None and stop.tl[5] == right
+
+
 def test_walls_enclose_the_turn_before_the_line_and_close_in_after_it(sig_inter) -> None:
     # A light 15 m past the left turn: from inside the turn the ego's way to it comes from
     # metres to the line's left, and its walls must leave that way a lane wide; they close in

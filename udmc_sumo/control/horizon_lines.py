@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from udmc_sumo.maps.lane_lines import LaneLines, lane_lines
+from udmc_sumo.maps.lane_lines import LaneLineConfig, LaneLines, lane_lines
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 
 
 def horizon_lane_lines(path: ReferencePath, network: RoadNetwork, s_steps: np.ndarray,
-                       slots: int) -> LaneLines:
+                       slots: int, config: LaneLineConfig | None = None) -> LaneLines:
     """Lane lines at the path positions ``s_steps`` [m], computed at the horizon's first,
     middle and last point and where the path moves onto another lane.
 
@@ -27,7 +27,7 @@ def horizon_lane_lines(path: ReferencePath, network: RoadNetwork, s_steps: np.nd
             if lanes[k] is not lanes[k - 1]:
                 idx |= {k - 1, k}
     idx_arr = np.array(sorted(idx))
-    few = lane_lines(path, network, s_steps[idx_arr], slots=slots)
+    few = lane_lines(path, network, s_steps[idx_arr], slots=slots, config=config)
     if len(idx_arr) == n:
         return few
     k = np.arange(n)

@@ -46,10 +46,11 @@ class LightStop:
 
 
 def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: float,
-                      v0: float, half_width: float, yellow_decel: float) -> LightStop | None:
+                      v0: float, half_width: float, yellow_decel: float,
+                      ego_xy: np.ndarray | None = None) -> LightStop | None:
     """The first light ahead that is red, or yellow while the ego (speed ``v0`` [m/s]) can
     stop for it with ``yellow_decel`` [m/s^2]; its field's walls stand ``half_width`` [m] each
-    side of the path to it (``light_walls``)."""
+    side of the path to it and of the ego at ``ego_xy`` (``light_walls``)."""
     for light in lights:
         if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
             continue
@@ -59,14 +60,14 @@ def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: f
             break  # too close to stop comfortably: yellow lets us pass
         line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
                                  window=light.distance + STOP_LINE_WINDOW_M)
-        left, right = light_walls(path, s0, line_s, light.stop_line, half_width)
+        left, right = light_walls(path, s0, line_s, light.stop_line, half_width, ego_xy)
         tl = np.array([1.0, *light.stop_line, left, right])
         return LightStop(tl=tl, line_s=line_s)
     return None
 
 
 def light_walls(path: ReferencePath, s0: float, line_s: float, stop_line: np.ndarray,
-                half_width: float) -> tuple[float, float]:
+                half_width: float, ego_xy: np.ndarray | None = None) -> tuple[float, float]:
     """F_TL's lateral walls (eq. 23's d_yl, d_yr), as the offsets ``(left, right)`` [m] from the
     centre of a stop line at path position ``line_s`` [m], seen from ``s0`` [m]: the lane's
     ``half_width`` [m] each side of the path from the ego to the line.
@@ -78,10 +79,14 @@ def light_walls(path: ReferencePath, s0: float, line_s: float, stop_line: np.nda
     tangent-continued region, where F_TL is worth millions and pushes it on at full throttle,
     blind to the car it follows through the turn. So they are moved out to enclose the whole
     way to the line, and close in as the ego comes onto its approach (continuously: a wall
-    that jumped in would yank the ego across its lane).
+    that jumped in would yank the ego across its lane). They enclose the ego itself too
+    (``ego_xy``): a lane beside the path's, where it passed a car, is as far outside (Town03:
+    on the next lane before a red light, F_TL pushed the ego back across and over the line).
     """
     s = np.linspace(s0, max(line_s, s0), STOP_LINE_SAMPLES)
     xy = np.atleast_2d(path.position(s))
+    if ego_xy is not None:
+        xy = np.vstack([xy, np.asarray(ego_xy, dtype=float)[:2]])
     px, py, phi = (float(v) for v in stop_line)
     lateral = -(xy[:, 0] - px) * np.sin(phi) + (xy[:, 1] - py) * np.cos(phi)
     return (max(float(np.max(lateral)), 0.0) + half_width,

@@ -44,7 +44,7 @@ from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
 from udmc_sumo.control.rules.switches import RulesConfig
 from udmc_sumo.control.stops import Stop, light_to_stop_for, nearest_stop, virtual_stop_line
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
-from udmc_sumo.maps.lane_lines import lines_around
+from udmc_sumo.maps.lane_lines import LaneLineConfig, lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Observation
 from udmc_sumo.prediction import PREDICTOR_NAMES
@@ -54,6 +54,9 @@ if TYPE_CHECKING:
     from udmc_sumo.prediction import Predictor
 
 log = logging.getLogger(__name__)
+
+_NO_TURN_LOCK = LaneLineConfig(turn_lookahead=0.0)
+"""Lane lines without the lock before a turn (for an ego out of the path's lane)."""
 
 PURSUIT_POINT = 3
 """The braking fallback steers towards this reference point of the horizon (pure pursuit)."""
@@ -247,7 +250,7 @@ class UDMCDriver:
         front = 0.5 * self.context.vehicle.length
         s0, v0 = pose.s, float(obs.ego[3])
         light = light_to_stop_for(obs.lights, self.path, s0, v0, pose.half_width,
-                                  cfg.yellow_decel)
+                                  cfg.yellow_decel, obs.ego[:2])
         # A standing vehicle in the ego's way may stand before the red line (queued or
         # waiting across the junction): the nearer stop counts.
         standing: Stop | None = None
@@ -299,8 +302,13 @@ class UDMCDriver:
                                    stop_s=stop_s)
         s_steps = s_steps[1:]
         values["ref"] = self._reference(s_steps, float(ego[2]), stop_s)
+        # Partly out of the path's lane (passing a car), the lock before a turn would wall the
+        # ego off from its own lane, or put a solid line under its wheels: F_NR then threw it
+        # back across at full lock (Town03, before a red light). It comes back over the lane's
+        # crossable line instead.
+        out_of_lane = abs(pose.r) + 0.5 * self.context.vehicle.width > pose.half_width
         lines = horizon_lane_lines(self.path, self.context.network, s_steps,
-                                   ocp.config.line_slots)
+                                   ocp.config.line_slots, _NO_TURN_LOCK if out_of_lane else None)
         line_offset, kind = lines.offset, lines.kind
         if self.lane_gate is not None:
             front = 0.5 * self.context.vehicle.length
@@ -330,7 +338,8 @@ class UDMCDriver:
             values["applied"] = self._applied.applied
         values["line_offset"] = line_offset
         if cfg.rules.junction_approach is not None:
-            kind = lock_approach(self.path, s_steps, kind, pose.r, pose.half_width,
+            kind = lock_approach(self.path, s_steps, kind, pose.r,
+                                 pose.half_width - 0.5 * self.context.vehicle.width,
                                  cfg.rules.junction_approach,
                                  None if lead is None else agents.vehicles[lead].speed)
         values["line_nr"] = (kind == 2).astype(float)

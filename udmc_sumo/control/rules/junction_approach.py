@@ -51,8 +51,9 @@ def lock_approach(path: ReferencePath, s_steps: np.ndarray, kind: np.ndarray, r0
     crossable lines non-crossable at the steps on a normal lane within ``config.distance``
     before the entry of a junction where the path bends, with no lane change of the path in
     between (short straight junctions on the way do not count); unchanged when the ego (offset
-    ``r0`` [m] from the path, lane half width ``half_width``) is out of the path's lane
-    already, so that it may come back. Behind a leader moving at ``leader_speed`` [m/s] above
+    ``r0`` [m] from the path) is out of the path's lane already, ``|r0| >= half_width`` (the
+    Driver passes the lane's half width less the ego's: a wheel over the line is out), so that
+    it may come back. Behind a leader moving at ``leader_speed`` [m/s] above
     ``config.moving_leader_speed`` every junction counts as bending."""
     if abs(r0) >= half_width:
         return kind
