@@ -82,7 +82,7 @@ def test_without_a_gap_the_reference_stays_on_the_lane_and_returns_after(ml_acc)
     assert hold is not None and hold.lane.id == "-1_0" and np.all(hold.weight == 0.0)
     s_steps = s0 + 0.25 * np.arange(1, 11) * 5.0
     ref = np.column_stack([path.position(s_steps), path.heading_at(s_steps), np.full(10, 8.0)])
-    held, off_path = held_reference(ref, hold, s_steps, d_max=3.0)
+    held, off_path = held_reference(ref, hold, d_max=3.0)
     assert off_path.all()
     source = network.lane("-1_0")
     assert max(source.distance(p) for p in held[:, :2]) < 0.05

@@ -315,7 +315,7 @@ class UDMCDriver:
             hold = self.lane_gate.hold(obs.time, self.context.dt, n, ego, pose.s,
                                        obs.vehicles(), front)
             if hold is not None:
-                values["ref"], off_path = held_reference(values["ref"], hold, s_steps,
+                values["ref"], off_path = held_reference(values["ref"], hold,
                                                          cfg.speed_profile.d_max)
                 line_offset, kind = line_offset.copy(), kind.copy()
                 ref = values["ref"][off_path]

@@ -135,9 +135,9 @@ class LaneChangeGate:
         and ``n`` the horizon's step and length, ``ego`` the ego's state, ``s0`` its path
         position."""
         cfg = self.config
-        lane = self._pending(ego, s0)
-        if lane is not None:
-            target = self._target(lane, s0)
+        pending = self._pending(ego, s0)
+        if pending is not None:
+            lane, target = pending
             gap = target_gap(target, self.network, vehicles, ego[:2], float(ego[3]),
                              half_length, cfg)
             if not gap.safe:
@@ -160,8 +160,9 @@ class LaneChangeGate:
             return None
         return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
 
-    def _pending(self, ego: np.ndarray, s0: float) -> Lane | None:
-        """The lane of origin of a lane change ahead that the ego has not made yet."""
+    def _pending(self, ego: np.ndarray, s0: float) -> tuple[Lane, Lane] | None:
+        """The lanes of origin and target of a lane change ahead that the ego has not made
+        yet."""
         reach = max(self.config.min_lookahead, self.config.lookahead_time * float(ego[3]))
         for a, b, source, target in self._spans:
             # A held change stays pending past its span while the ego is still on its lane.
@@ -172,16 +173,11 @@ class LaneChangeGate:
             if abs(target.local_coordinates(ego[:2])[1]) < abs(source.local_coordinates(
                     ego[:2])[1]):
                 return None  # across already: finishing is safer than turning back
-            return source
+            return source, target
         return None
 
-    def _target(self, source: Lane, s0: float) -> Lane:
-        return next(t for a, b, s, t in self._spans
-                    if s is source and (b > s0 or s is self._held))
 
-
-def held_reference(ref: np.ndarray, hold: Hold, s_steps: np.ndarray, d_max: float
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def held_reference(ref: np.ndarray, hold: Hold, d_max: float) -> tuple[np.ndarray, np.ndarray]:
     """Reference rows ``[x, y, yaw, v]`` moved from the path onto the held lane by the hold's
     weights (while held, they end at its stop and the speed is capped to stop there at
     ``d_max`` [m/s^2]), and which rows are off the path: their lane lines must be the held
@@ -190,7 +186,7 @@ def held_reference(ref: np.ndarray, hold: Hold, s_steps: np.ndarray, d_max: floa
     s_lane, _ = lane.local_coordinates_many(ref[:, :2])
     # Points before the lane (still in the junction it starts at) stay on the path: the lane's
     # frame extrapolates its first segment there, not the junction's curve.
-    weight = np.where(s_lane < 0.0, 1.0, hold.weight[: len(s_steps)])
+    weight = np.where(s_lane < 0.0, 1.0, hold.weight[: len(ref)])
     held = weight <= 0.0
     s_lane = np.clip(s_lane, 0.0, lane.length)
     s_lane = np.where(held, np.minimum(s_lane, max(hold.stop_s, 0.0)), s_lane)
