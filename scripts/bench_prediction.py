@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -50,7 +49,7 @@ from udmc_sumo.prediction.recorded import (  # noqa: E402
     real_files,
     recorded_windows,
 )
-from udmc_sumo.resources import data_dirs  # noqa: E402
+from udmc_sumo.resources import cache_dir, data_dirs  # noqa: E402
 
 HAS_TORCH = torch_available()
 KINDS = ("vehicle", "pedestrian")
@@ -58,9 +57,7 @@ CHUNK = 4096  # windows per predict call (bounds the kernel matrix in memory)
 
 
 def default_data() -> Path:
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "prediction"
+    return cache_dir("prediction")
 
 
 def predictors(kind: str, models: Path | None) -> dict[str, Predictor]:

@@ -49,7 +49,7 @@ if str(_ROOT) not in sys.path:
 from udmc_sumo.maps.network import RoadNetwork  # noqa: E402
 from udmc_sumo.maps.opendrive.convert import convert  # noqa: E402
 from udmc_sumo.prediction.data import is_stationary, windows_from_track  # noqa: E402
-from udmc_sumo.resources import builtin_dir, data_dirs  # noqa: E402
+from udmc_sumo.resources import builtin_dir, cache_dir, data_dirs  # noqa: E402
 from udmc_sumo.sim.convert import centre_from_front, yaw_from_sumo  # noqa: E402
 from udmc_sumo.sim.session import SessionConfig, SumoSession  # noqa: E402
 
@@ -365,9 +365,7 @@ def merge(out_dir: Path, runs: list[Run]) -> None:
 
 
 def default_out() -> Path:
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "prediction"
+    return cache_dir("prediction")
 
 
 def main(argv: list[str] | None = None) -> int:

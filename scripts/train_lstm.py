@@ -38,17 +38,14 @@ from udmc_sumo.prediction.lstm import (  # noqa: E402
     save_lstm,
     torch_available,
 )
+from udmc_sumo.resources import cache_dir  # noqa: E402
 
 DEFAULT_N = {"vehicle": 60000, "pedestrian": 40000}
 VAL_LIMIT = 20000
 
 
 def default_data() -> Path:
-    import os
-
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "prediction"
+    return cache_dir("prediction")
 
 
 def evaluate(kind: str, lstm: LSTMPredictor, windows: np.ndarray, label: str) -> None:

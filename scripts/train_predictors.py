@@ -67,17 +67,14 @@ from udmc_sumo.prediction.training import (  # noqa: E402
     select_windows,
     sklearn_reference,
 )
+from udmc_sumo.resources import cache_dir  # noqa: E402
 
 DEFAULT_N = {"vehicle": 1500, "pedestrian": 1200}
 INDUCING_SIZES = (200, 250, 300, 400, 500, 600, 700, 800, 1000)
 
 
 def default_data() -> Path:
-    import os
-
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "prediction"
+    return cache_dir("prediction")
 
 
 def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace) -> dict:

@@ -29,3 +29,11 @@ def data_dirs() -> list[Path]:
     dirs = [Path(p) for p in os.environ.get("UDMC_SUMO_DATA", "").split(os.pathsep) if p]
     dirs.append(_CHECKOUT.parent / "shared" / "data")
     return [d for d in dirs if d.is_dir()]
+
+
+def cache_dir(kind: str) -> Path:
+    """The project's cache folder for ``kind`` (``networks``, ``solvers``, ``prediction``):
+    under ``$UDMC_SUMO_CACHE`` if that variable is set, else under ``~/.cache/udmc-sumo``."""
+    root = os.environ.get("UDMC_SUMO_CACHE")
+    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
+    return base / kind

@@ -40,6 +40,8 @@ from typing import Any
 
 import casadi as ca
 
+from udmc_sumo.resources import cache_dir as project_cache
+
 log = logging.getLogger(__name__)
 
 CODEGEN_MODES = ("off", "cached", "build")
@@ -109,9 +111,7 @@ def default_codegen() -> str:
 
 def cache_dir() -> Path:
     """``$UDMC_SUMO_CACHE/solvers``, else ``~/.cache/udmc-sumo/solvers``."""
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "solvers"
+    return project_cache("solvers")
 
 
 @cache

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from udmc_sumo.maps.opendrive.postprocess import POSTPROCESS_VERSION, postprocess
 from udmc_sumo.maps.opendrive.repair import repair_road_links
+from udmc_sumo.resources import cache_dir as project_cache
 from udmc_sumo.sumo_install import sumo_binary, sumo_home
 
 log = logging.getLogger(__name__)
@@ -41,9 +42,7 @@ def default_cache_dir() -> Path:
     ``UDMC_SUMO_CACHE`` names the project's cache root (its default being ``~/.cache/udmc-sumo``),
     so both give the same directory when the variable is unset.
     """
-    root = os.environ.get("UDMC_SUMO_CACHE")
-    base = Path(root).expanduser() if root else Path.home() / ".cache" / "udmc-sumo"
-    return base / "networks"
+    return project_cache("networks")
 
 
 @cache
