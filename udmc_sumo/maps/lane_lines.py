@@ -168,12 +168,17 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
     for (i, nb, side), (nl, nrr, _) in zip(outer, edges, strict=True):
         lines[i].append((nl if side == "left" else nrr, _line_kind(nb, side, cfg.vclass)))
     for i, point_lines in enumerate(lines):
-        if len(point_lines) > slots:
-            point_lines = sorted(point_lines, key=lambda t: abs(t[0]))[:slots]
-        point_lines.sort(key=lambda t: -t[0])
-        for j, (off, k) in enumerate(point_lines):
-            offset[i, j], kind[i, j] = off, k
+        _fill_slots(offset[i], kind[i], point_lines)
     return LaneLines(offset, kind, width, own_l, own_r, virtual, turn)
+
+
+def _fill_slots(offset: np.ndarray, kind: np.ndarray, lines: list[tuple[float, int]]) -> None:
+    """Write the ``len(offset)`` lines nearest the reference point, left to right, into one
+    row of slots."""
+    if len(lines) > len(offset):
+        lines = sorted(lines, key=lambda t: abs(t[0]))[:len(offset)]
+    for j, (off, k) in enumerate(sorted(lines, key=lambda t: -t[0])):
+        offset[j], kind[j] = off, k
 
 
 def _neighbours(network: RoadNetwork, lane: Lane) -> list[tuple[Lane, str]]:
@@ -212,8 +217,5 @@ def lines_around(network: RoadNetwork, lane: Lane, points: np.ndarray, headings:
         for (nb, side), edges in zip(neighbours, outer, strict=True):
             nl, nrr, _ = edges[i]
             lines.append((nl if side == "left" else nrr, _line_kind(nb, side, vclass)))
-        lines = sorted(lines, key=lambda t: abs(t[0]))[:slots]
-        lines.sort(key=lambda t: -t[0])
-        for j, (off, k) in enumerate(lines):
-            offset[i, j], kind[i, j] = off, k
+        _fill_slots(offset[i], kind[i], lines)
     return offset, kind
