@@ -227,7 +227,7 @@ def run_episode(
                         traffic.start_lights()
                     observer = Observer(session, network, route, ego, observer_config)
                     if log_scene and out_dir is not None:
-                        loop.scene = SceneLog(SceneReader(session), network.path, dt,
+                        loop.scene = SceneLog(SceneReader(session, ego.state), network.path, dt,
                                               session.time)
                     with guard.immediate():
                         driver.reset(DriverContext(

@@ -7,7 +7,10 @@ and step, which costs well under a millisecond for the built-in scenarios.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
 
 from udmc_sumo.sim.convert import centre_from_front, link_states_from_sumo, yaw_from_sumo
 from udmc_sumo.sim.ego import EGO_ID
@@ -37,8 +40,12 @@ class AgentPose(NamedTuple):
 class SceneReader:
     """Reads the whole scene of one session, step after step."""
 
-    def __init__(self, session: SumoSession) -> None:
+    def __init__(self, session: SumoSession,
+                 ego_state: Callable[[], np.ndarray] | None = None) -> None:
         self.session = session
+        self.ego_state = ego_state
+        """The ego's own pose (``Ego.state``): SUMO's may be moved sideways into the lane it
+        keeps the ego on (``sim.ego_lane``)."""
         self._size: dict[tuple[str, str], tuple[float, float]] = {}
 
     def agents(self) -> list[AgentPose]:
@@ -52,9 +59,12 @@ class SceneReader:
                 if size is None:
                     size = self._size[key] = (float(domain.getLength(ident)),
                                               float(domain.getWidth(ident)))
-                fx, fy = domain.getPosition(ident)
-                yaw = yaw_from_sumo(float(domain.getAngle(ident)))
-                x, y = centre_from_front(fx, fy, yaw, size[0])
+                if kind == "vehicle" and ident == EGO_ID and self.ego_state is not None:
+                    x, y, yaw = (float(v) for v in self.ego_state()[:3])
+                else:
+                    fx, fy = domain.getPosition(ident)
+                    yaw = yaw_from_sumo(float(domain.getAngle(ident)))
+                    x, y = centre_from_front(fx, fy, yaw, size[0])
                 out.append(AgentPose(
                     ident, EGO_KIND if kind == "vehicle" and ident == EGO_ID else kind, x, y, yaw,
                     float(domain.getSpeed(ident)), size[0], size[1], domain.getLaneID(ident)))
