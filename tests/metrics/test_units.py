@@ -187,23 +187,44 @@ def test_collision_with_a_stopped_car_is_one_event(ml_acc) -> None:
     assert ev[0]["t_end"] - ev[0]["t"] == pytest.approx((5.0 + CAR.length) / 10.0, abs=2 * DT)
 
 
+def _sumo_reports(ks: range):
+    def facts(k, o):
+        return StepFacts(sumo_collisions=(SumoContact("parked", "t", "collision", "-1_0"),)) \
+            if k in ks else StepFacts()
+    return facts
+
+
 def test_sumo_reports_merge_with_geometric_contacts(ml_acc) -> None:
     net, route = ml_acc
     parked = agent("parked", 60.0, -5.25)
-
-    def facts(k, o):
-        return StepFacts(sumo_collisions=(SumoContact("parked", "t", "collision", "-1_0"),)) \
-            if 27 <= k <= 40 else StepFacts()
-
-    m = _drive(net, route, _straight(30.0, lambda x: -5.25, 80), facts_at=facts,
-               agents_at=lambda k: (parked,))
+    # The ego's front (x = 30 + 0.5 k + 2.345) is 0.155 m from the car's rear at k = 50.
+    m = _drive(net, route, _straight(30.0, lambda x: -5.25, 80), facts_at=_sumo_reports(
+        range(50, 61)), agents_at=lambda k: (parked,))
     # the loop's own record repeats what the facts had, and adds a late contact far away
-    s = m.summary([{"t": 30 * DT, "other": "parked", "other_type": "t", "kind": "collision"},
+    s = m.summary([{"t": 55 * DT, "other": "parked", "other_type": "t", "kind": "collision"},
                    {"t": 300 * DT, "other": "ghost", "other_type": "t", "kind": "side"}])
     col = [e for e in s["events"] if e["kind"] == "collision"]
     assert [(e["other"], e["sources"]) for e in col] == [("parked", ["geometry", "sumo"]),
                                                          ("ghost", ["sumo"])]
-    assert s["collisions"] == 2
+    assert col[0]["t"] == pytest.approx(50 * DT)  # SUMO's report, 0.155 m away, came first
+    assert s["collisions"] == 2 and s["sumo_unconfirmed"] == 0
+
+
+def test_sumo_reports_of_footprints_metres_apart_are_not_collisions(ml_acc) -> None:
+    # SUMO outlines the moved ego along the lane it is mapped to: its reports where the two
+    # footprints are apart are kept as events, and not counted.
+    net, route = ml_acc
+    parked = agent("parked", 60.0, -5.25)
+    m = _drive(net, route, _straight(30.0, lambda x: -5.25, 80), facts_at=_sumo_reports(
+        range(27, 41)), agents_at=lambda k: (parked,))
+    s = m.summary([{"t": 41 * DT, "other": "parked", "other_type": "t", "kind": "collision"}])
+    assert s["collisions"] == 1  # the geometric contact from k = 51 on
+    col = [e for e in s["events"] if e["kind"] == "collision"]
+    assert col[0]["sources"] == ["geometry"]
+    ghost = [e for e in s["events"] if e["kind"] == "sumo_unconfirmed"]
+    assert s["sumo_unconfirmed"] == 1 and len(ghost) == 1
+    assert ghost[0]["t"] == pytest.approx(27 * DT) and ghost[0]["t_end"] == pytest.approx(41 * DT)
+    assert ghost[0]["gap_m"] == pytest.approx(57.5 - (30 + 0.5 * 27 + 2.345), abs=0.01)
 
 
 def test_broken_line_lane_change_is_clean(ml_acc) -> None:

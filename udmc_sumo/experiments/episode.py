@@ -45,6 +45,7 @@ from udmc_sumo.metrics.episode_metrics import EpisodeMetrics
 from udmc_sumo.observation import AgentKind, Observation
 from udmc_sumo.scenario import SEED_MAX, Scenario
 from udmc_sumo.sim.ego import EGO_ID, Ego
+from udmc_sumo.sim.ego_shadow import SHADOW_ID
 from udmc_sumo.sim.facts import collect_facts
 from udmc_sumo.sim.observe import Observer, ObserverConfig
 from udmc_sumo.sim.plant import Plant, PlantConfig
@@ -286,10 +287,12 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
             cfg = loop.metrics.config
             facts = collect_facts(session, obs, leader_range=cfg.leader_range_m,
                                   cause_range=cfg.cause_range_m)
+            counted = len(loop.metrics.collisions.tracker)
             loop.rows[-1].update(loop.metrics.record(obs, command, facts, loop.step_ms[-1]))
             # SUMO's own check is lane-based and misses contacts across lanes and in junctions;
-            # the metrics' footprint overlap does not.
-            if loop.rows[-1].get("contacts") and stop_on_collision:
+            # the metrics' footprint overlap does not, and it confirms or rejects SUMO's reports.
+            if stop_on_collision and (loop.rows[-1].get("contacts")
+                                      or len(loop.metrics.collisions.tracker) > counted):
                 loop.end_reason = "collision"
                 break
         ego.apply(command.control)
@@ -305,7 +308,7 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
                 obs.ego[3] * session.config.step_length else "ego_removed"
             break
         ego.sync_from_sumo()
-        if collided and stop_on_collision:
+        if collided and stop_on_collision and loop.metrics is None:
             loop.end_reason = "collision"
             break
         if progress is not None and session.step_count % report_every == 0:
@@ -315,7 +318,7 @@ def _closed_loop(session: SumoSession, ego: Ego, observer: Observer, driver: Dri
 def _ego_collisions(api: Any, t: float) -> list[dict[str, Any]]:
     out = []
     for c in api.simulation.getCollisions():
-        if EGO_ID in (c.collider, c.victim):
+        if EGO_ID in (c.collider, c.victim) and SHADOW_ID not in (c.collider, c.victim):
             other = c.victim if c.collider == EGO_ID else c.collider
             out.append({"t": round(t, 4), "other": other, "other_type": c.victimType
                         if c.collider == EGO_ID else c.colliderType, "kind": c.type,

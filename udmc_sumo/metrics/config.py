@@ -27,6 +27,9 @@ class MetricsConfig:
     event_merge_s: float = 1.0
     """The same condition (contact with the same agent, the same kind of violation) resuming
     within this time is the same event [s]."""
+    sumo_confirm_m: float = 0.25
+    """A collision SUMO reports counts only when the two footprints are at most this far
+    apart [m] (``metrics.collisions``)."""
     marking_tolerance_m: float = 0.0
     """A point counts as over a lane's side when it is more than half the lane width plus this
     from the centreline [m]; 0 means the line's centre is the boundary."""
@@ -37,7 +40,7 @@ class MetricsConfig:
     def __post_init__(self) -> None:
         check_positive(self, ("ttc_threshold_s", "leader_range_m", "impolite_decel_mps2",
                               "impolite_range_m", "cause_range_m"),
-                       ("event_merge_s", "marking_tolerance_m"))
+                       ("event_merge_s", "marking_tolerance_m", "sumo_confirm_m"))
         check_range(self, "wrong_way_heading_deg", 90.0, 180.0)
         if self.cause_range_m < self.impolite_range_m:
             raise ValueError(f"MetricsConfig.cause_range_m must be >= impolite_range_m "

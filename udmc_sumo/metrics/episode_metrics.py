@@ -7,7 +7,8 @@ and keep what the summary needs. The rules of each metric are in its module's do
 
 Summary keys (counts are numbers of distinct events):
 
-``collisions``, ``rule_violations`` (with ``rule_violations_by_kind``: ``marking``, ``off_road``,
+``collisions`` (and ``sumo_unconfirmed``: SUMO's reports the footprints did not confirm),
+``rule_violations`` (with ``rule_violations_by_kind``: ``marking``, ``off_road``,
 ``wrong_way``, ``red_light``), ``impolite``, ``ttc_alarm_s``, ``ttc_valid_fraction``,
 ``ttc_min_s``, ``step_ms_mean``/``_std``/``_p50``/``_p99``/``_max``, ``solver_failures``,
 ``jerk_long_rms``/``_peak`` [m/s^3], ``accel_lat_rms``/``_peak`` and ``accel_long_rms``/``_peak``
@@ -88,10 +89,12 @@ class EpisodeMetrics:
         self.collisions.add_sumo_reports(sumo_collisions)
         rule_events = self.rules.events
         by_kind = {k: sum(e.kind == k for e in rule_events) for k in RULE_KINDS}
-        events = [*self.collisions.tracker.events, *rule_events, *self.impolite.tracker.events]
+        events = [*self.collisions.tracker.events, *self.collisions.unconfirmed.events,
+                  *rule_events, *self.impolite.tracker.events]
         events.sort(key=lambda e: (e.t, e.kind, e.other))
         out: dict[str, Any] = {
             "collisions": len(self.collisions.tracker),
+            "sumo_unconfirmed": len(self.collisions.unconfirmed),
             "rule_violations": len(rule_events),
             "rule_violations_by_kind": by_kind,
             "impolite": len(self.impolite.tracker),

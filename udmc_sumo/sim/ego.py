@@ -22,7 +22,7 @@ from udmc_sumo.sim.convert import (
     wrap_angle,
     yaw_from_sumo,
 )
-from udmc_sumo.sim.ego_lane import LaneShape, body_corners, kept_lane_point
+from udmc_sumo.sim.ego_shadow import EgoShadow, body_corners
 from udmc_sumo.sim.plant import Plant, PlantConfig
 from udmc_sumo.vehicle import VehicleParams
 
@@ -64,9 +64,9 @@ class Ego:
         self.route_replans = 0
         """Times the moved ego was off its planned edges and SUMO's route was planned anew from
         where it was to the goal."""
-        self.keep_lane = True
-        """Moved mode: SUMO keeps the ego on a lane its body still overlaps (``sim.ego_lane``)."""
-        self._shapes: dict[str, LaneShape] = {}
+        self.shadow: EgoShadow | None = EgoShadow(session, EGO_TYPE)
+        """Moved mode: the ego's shadow on the second lane its body overlaps
+        (``sim.ego_shadow``); ``None``: no shadow."""
 
     # -- set-up -----------------------------------------------------------------------------
     def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
@@ -204,32 +204,12 @@ class Ego:
         self._state = nxt
         fx, fy = front_from_centre(nxt[0], nxt[1], nxt[2], self.params.length)
         api = self.session.api
-        edge, index = "", -1
-        kept = self._kept_lane_point(np.array([fx, fy]), nxt) if self.keep_lane else None
-        if kept is not None:
-            (fx, fy), (edge, index) = kept
-        api.vehicle.moveToXY(EGO_ID, edge, index, fx, fy, sumo_from_yaw(nxt[2]),
-                             keepRoute=_FREE_PLACEMENT)
+        lane = api.vehicle.getLaneID(EGO_ID) if self.shadow is not None else ""
+        angle = sumo_from_yaw(nxt[2])
+        api.vehicle.moveToXY(EGO_ID, "", -1, fx, fy, angle, keepRoute=_FREE_PLACEMENT)
         speed = math.hypot(nxt[3], nxt[4])
         api.vehicle.setPreviousSpeed(EGO_ID, speed, self._accel)
-
-    def _kept_lane_point(self, front: np.ndarray, state: np.ndarray
-                         ) -> tuple[np.ndarray, tuple[str, int]] | None:
-        """Where to map the front bumper, and the lane's edge and index, to keep the ego on
-        its SUMO lane while its body still overlaps it; ``None``: map it where it is."""
-        api = self.session.api
-        lane_id = api.vehicle.getLaneID(EGO_ID)
-        if not lane_id or lane_id.startswith(":"):
-            return None  # junction lanes overlap one another: nearest is the right mapping
-        shape = self._shapes.get(lane_id)
-        if shape is None:
-            shape = self._shapes[lane_id] = LaneShape(
-                lane_id, np.asarray(api.lane.getShape(lane_id), dtype=float),
-                float(api.lane.getWidth(lane_id)))
-        corners = body_corners(state[0], state[1], state[2], self.params.length,
-                               self.params.width)
-        point = kept_lane_point(shape, front, corners)
-        if point is None:
-            return None
-        edge, _, index = lane_id.rpartition("_")
-        return point, (edge, int(index))
+        if self.shadow is not None:
+            corners = body_corners(nxt[0], nxt[1], nxt[2], self.params.length,
+                                   self.params.width)
+            self.shadow.update(lane, np.array([fx, fy]), corners, angle, speed)

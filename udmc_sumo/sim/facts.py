@@ -17,6 +17,7 @@ from udmc_sumo.facts import (
 from udmc_sumo.observation import LightState
 from udmc_sumo.sim.convert import light_state_from_sumo, link_states_from_sumo
 from udmc_sumo.sim.ego import EGO_ID
+from udmc_sumo.sim.ego_shadow import SHADOW_ID
 
 if TYPE_CHECKING:
     from udmc_sumo.observation import Observation
@@ -28,7 +29,9 @@ def _leader(api: Any, vid: str, dist: float) -> tuple[str, float] | None:
     found = api.vehicle.getLeader(vid, dist)
     if not found or not found[0]:
         return None
-    return found[0], float(found[1]) + float(api.vehicle.getMinGap(vid))
+    # The ego's shadow (sim.ego_shadow) is the ego, on the other lane it straddles.
+    leader = EGO_ID if found[0] == SHADOW_ID else found[0]
+    return leader, float(found[1]) + float(api.vehicle.getMinGap(vid))
 
 
 def collect_facts(session: SumoSession, observation: Observation, *,
@@ -57,7 +60,7 @@ def collect_facts(session: SumoSession, observation: Observation, *,
                     break
     contacts = []
     for c in api.simulation.getCollisions():
-        if EGO_ID in (c.collider, c.victim):
+        if EGO_ID in (c.collider, c.victim) and SHADOW_ID not in (c.collider, c.victim):
             ego_first = c.collider == EGO_ID
             contacts.append(SumoContact(
                 other=c.victim if ego_first else c.collider,

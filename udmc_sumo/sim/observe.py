@@ -26,6 +26,7 @@ from udmc_sumo.sim.convert import (
     yaw_from_sumo,
 )
 from udmc_sumo.sim.ego import EGO_ID
+from udmc_sumo.sim.ego_shadow import SHADOW_ID
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.network import RoadNetwork
@@ -91,7 +92,7 @@ class Observer:
         seen: list[tuple[str, AgentKind, dict[int, object]]] = [
             (ident, AgentKind.VEHICLE, values)
             for ident, values in (api.vehicle.getContextSubscriptionResults(EGO_ID) or {}).items()
-            if ident != EGO_ID
+            if ident not in (EGO_ID, SHADOW_ID)
         ]
         # Pedestrians are few: plain getters are simpler than a second context subscription on
         # the ego, which would share the ego's result slot with the vehicle one.

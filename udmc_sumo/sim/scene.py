@@ -14,6 +14,7 @@ import numpy as np
 
 from udmc_sumo.sim.convert import centre_from_front, link_states_from_sumo, yaw_from_sumo
 from udmc_sumo.sim.ego import EGO_ID
+from udmc_sumo.sim.ego_shadow import SHADOW_ID
 
 if TYPE_CHECKING:
     from udmc_sumo.sim.session import SumoSession
@@ -54,6 +55,8 @@ class SceneReader:
         out: list[AgentPose] = []
         for domain, kind in ((api.vehicle, "vehicle"), (api.person, "person")):
             for ident in domain.getIDList():
+                if ident == SHADOW_ID:
+                    continue  # part of the ego, not an agent
                 key = (kind, ident)
                 size = self._size.get(key)
                 if size is None:
