@@ -104,6 +104,10 @@ class Observation:
     """Ego state ``[x, y, yaw, vx, vy, omega]`` with body-frame velocities
     [m, m, rad, m/s, m/s, rad/s]."""
     agents: tuple[Agent, ...] = ()
+    far_vehicles: tuple[Agent, ...] = ()
+    """Vehicles beyond the observation radius, out to ``ObserverConfig.far_radius``, nearest
+    first, for the Driver's rules that look farther ahead in time than the fields do (who has
+    right of way at a junction); the fields, the predictor and the metrics see ``agents``."""
     lights: tuple[TrafficLight, ...] = ()
     lane: LaneContext | None = None
     route_progress: float = 0.0

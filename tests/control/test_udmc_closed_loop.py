@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
+import pandas as pd
 import pytest
 from udmc_testing import hold_red
 
@@ -11,6 +13,7 @@ from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import run_episode
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import load_scenario
+from udmc_sumo.sim.observe import ObserverConfig
 
 pytestmark = pytest.mark.slow  # closed-loop SUMO runs
 
@@ -123,3 +126,39 @@ def test_sig_inter_left_turn_after_a_long_red_waits_for_oncoming_traffic() -> No
     steps = result.steps
     turning = steps[steps["lane_id"].str.startswith(":100_")]
     assert turning["clearance_vehicle_m"].min() > 2.0
+
+
+def _oncoming_case(tmp_path: Path) -> Path:
+    # Green from the start, the ego at the line; one car comes the other way at 38 km/h, 53 m
+    # from the junction, 82 m from the ego: beyond the 50 m observation radius.
+    case = tmp_path / "far_oncoming.toml"
+    case.write_text(
+        'name = "far_oncoming"\nnetwork = "sig_inter"\ntarget_speed_kmh = 25\nduration_s = 30\n\n'
+        "[ego]\nstart = [1.75, -17.5]\nstart_heading_deg = 90\ngoal = [-52.0, 1.75]\n\n"
+        '[[lights]]\njunction = "ego"\nphases = [["green", 60]]\n\n'
+        '[[vehicles]]\nid = "oncoming"\nstart = [-5.25, 65.0]\ngoal = [-5.25, -60.0]\n'
+        "speed_kmh = 38\nlane_change = false\n\n[traffic]\ncount = 0\n")
+    return case
+
+
+@pytest.mark.parametrize("far_radius", [120.0, 0.0])
+def test_a_left_turn_gives_way_to_an_oncoming_car_beyond_the_fields_radius(
+        tmp_path: Path, far_radius: float) -> None:
+    out = tmp_path / "run"
+    result = run_episode(load_scenario(_oncoming_case(tmp_path)), make_driver("udmc"),
+                         out_dir=out, observer_config=ObserverConfig(far_radius=far_radius))
+    steps = result.steps
+    entered = float(steps.loc[steps["in_junction"], "t"].min())
+    agents = pd.read_parquet(out / "agents.parquet")
+    car = agents[agents["id"] == "oncoming"]
+    passed = float(car.loc[car["y"] < -14.0, "t"].min())  # through the junction
+    assert result.summary["collisions"] == 0
+    if far_radius:
+        # The rule saw it coming (moving, in the far range): the ego let it pass first, and
+        # the car, which has the right of way, never had to slow down.
+        assert entered > passed, (entered, passed)
+        assert car["speed"].min() > 10.0
+    else:
+        # Blind to it, the ego turned in front of it and the car braked to 6.5 m/s for it.
+        assert entered < passed - 5.0, (entered, passed)
+        assert car["speed"].min() < 8.0

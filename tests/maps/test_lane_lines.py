@@ -65,11 +65,13 @@ def test_lane_lines_sig_inter_solid_section_and_turn_lock(paths: dict[str, Refer
     entry = path.junction_spans[0][0]  # the stop line
     before, last30 = [entry - 55.0, entry - 40.0], [entry - 25.0, entry - 10.0, entry - 2.0]
     # The left-turn lane's right line: broken for 90 m, solid over the last 30 m.
-    plain = lane_lines(path, net, before + last30, config=LaneLineConfig(turn_lookahead=0.0))
+    plain = lane_lines(path, net, before + last30,
+                       config=LaneLineConfig(turn_lookahead=0.0, pass_room=0.0))
     assert plain.kind[:, 1].tolist() == [1, 1, 2, 2, 2]
     assert plain.offset[:, 1] == pytest.approx([-1.75] * 5, abs=0.05)
     lines = lane_lines(path, net, before + last30)
-    assert lines.kind[:, 1].tolist() == [1, 1, 2, 2, 2]
+    # 26 and 11 m before the solid section: no room to pass (pass_room, 30 m).
+    assert lines.kind[:, 1].tolist() == [2, 2, 2, 2, 2]
     assert lines.turn.tolist() == [0, 0, 1, 1, 1]
 
 
@@ -149,3 +151,29 @@ def test_short_links_are_not_junctions(paths: dict[str, ReferencePath],
     assert len(paths["sig_inter"].junction_spans) == 1
 
 
+
+
+def test_no_pass_toward_a_line_that_turns_solid_ahead(paths: dict[str, ReferencePath],
+                                                      nets: dict[str, RoadNetwork]) -> None:
+    # sig_inter: the ego's lane (-4#0_1) and the lane on its right share a broken line that
+    # turns solid where the turning lanes begin (-4#1, 31 m along the path). Within pass_room
+    # (30 m) of that, the line is not crossable: a pass there would end beyond the solid line.
+    path, net = paths["sig_inter"], nets["sig_inter"]
+    assert path.lane_at(30.0).id == "-4#0_1" and path.lane_at(32.0).id == "-4#1_1"
+    lines = lane_lines(path, net, [0.0, 10.0, 25.0])
+    assert lines.offset[:, 1] == pytest.approx([-1.75] * 3, abs=0.05)  # the right line
+    assert lines.kind[:, 1].tolist() == [1, 2, 2]
+    free = lane_lines(path, net, [10.0, 25.0], config=LaneLineConfig(pass_room=0.0))
+    assert free.kind[:, 1].tolist() == [1, 1]
+
+
+def test_the_paths_own_lane_change_keeps_its_line_crossable(
+        nets: dict[str, RoadNetwork]) -> None:
+    # A path changing lanes just before the line turns solid still may: pass_room does not
+    # apply where the path itself crosses.
+    net = nets["sig_inter"]
+    path = ReferencePath.from_route(net, ((5.25, -80.0), (1.75, -20.0)), math.pi / 2)
+    (a, b), = path.lane_change_spans
+    assert b < 60.0  # before -4#1 begins, 31 m or less from its solid line
+    lines = lane_lines(path, net, [max(a - 5.0, 0.0), a])
+    assert (lines.kind == 1).any(axis=1).all()

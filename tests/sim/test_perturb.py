@@ -44,6 +44,14 @@ def test_latency_shows_the_agents_of_k_steps_ago() -> None:
     assert seen[4].time == pytest.approx(0.2)  # the ego's own clock and state are current
 
 
+def test_the_far_vehicles_are_as_late_and_noisy_as_the_others() -> None:
+    p = ObservationPerturber(Perturbation(latency_steps=2, position_sd_m=0.5), seed=0)
+    seen = [p(replace(obs_at(k), far_vehicles=(agent("far", 90.0 + k),))) for k in range(5)]
+    xs = [s.far_vehicles[0].pose[0] for s in seen]
+    assert xs[4] == pytest.approx(92.0, abs=2.0) and xs[4] != 92.0  # 2 steps late, noisy
+    assert [s.far_vehicles[0].id for s in seen] == ["far"] * 5
+
+
 def test_dropped_messages_keep_the_last_received_state() -> None:
     p = ObservationPerturber(Perturbation(drop_probability=1.0), seed=0)
     assert p(obs_at(0)).agents == ()  # nothing received yet: the agents are not seen

@@ -55,8 +55,9 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-_NO_TURN_LOCK = LaneLineConfig(turn_lookahead=0.0)
-"""Lane lines without the lock before a turn (for an ego out of the path's lane)."""
+_NO_TURN_LOCK = LaneLineConfig(turn_lookahead=0.0, pass_room=0.0)
+"""Lane lines without the lock before a turn or a solid line (for an ego out of the path's
+lane: it comes back over the line while it is crossable)."""
 
 PURSUIT_POINT = 3
 """The braking fallback steers towards this reference point of the horizon (pure pursuit)."""
@@ -277,7 +278,12 @@ class UDMCDriver:
             if ped is not None:
                 candidates.append(Stop(virtual_stop_line(self.path, ped.line_s), ped.stop_s))
         if self.junctions is not None:
-            entry = self.junctions.wait_at(obs.time, obs.vehicles(), obs.lights, s0, v0, front,
+            # Moving foes are judged out to the far range: a car 60 m off at 15 m/s arrives in
+            # 4 s. A standing one that far is no foe about to start (the rule's assumption).
+            far = tuple(a for a in obs.far_vehicles
+                        if a.speed >= self.junctions.config.min_speed)
+            entry = self.junctions.wait_at(obs.time, obs.vehicles() + far,
+                                           obs.lights, s0, v0, front,
                                            self.context.target_speed, cfg.stop_margin)
             if entry is not None:
                 candidates.append(Stop(virtual_stop_line(self.path, entry),

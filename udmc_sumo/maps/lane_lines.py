@@ -44,6 +44,12 @@ class LaneLineConfig:
     direction is not available."""
     vclass: str = "passenger"
     """Vehicle class whose lane-change permissions make a line crossable."""
+    pass_room: float = 30.0
+    """A broken line is crossable only if it stays crossable this far ahead, up to the next
+    junction, unless the path itself changes lanes there [m]: a pass needs room to come back.
+    With 100 cars on sig_inter the ego passed a slow car into the right lane 16 m before the
+    line between the lanes turned solid; beyond it F_NR threw the ego back across at full lock
+    into the oncoming lane (seeds 1 and 3). Three seconds at 30 km/h is 25 m."""
     max_tilt: float = math.radians(15.0)
     """A lane whose centreline runs more than this off the path's heading at the path's point
     is not where the path goes: some converted maps have a lane that overshoots the lane it
@@ -53,7 +59,8 @@ class LaneLineConfig:
     most on the shipped maps (Town03 sig_inter's, 3.5 m over 23 m)."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("turn_angle", "max_tilt"), ("r_offset", "turn_lookahead"))
+        check_positive(self, ("turn_angle", "max_tilt"),
+                       ("r_offset", "turn_lookahead", "pass_room"))
         check_range(self, "turn_angle", high=math.pi)
         # Beyond 90 deg a lane runs against the path: never where the path goes.
         check_range(self, "max_tilt", high=math.pi / 2)
@@ -161,6 +168,8 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
         turn[i] = path.turn_ahead(float(s), cfg.turn_lookahead, cfg.turn_angle, network)
         if turn[i]:
             lk = rk = nr
+        elif int(LineKind.CROSSABLE) in (lk, rk) and cfg.pass_room > 0.0:
+            lk, rk = _no_room_to_pass(path, float(s), lk, rk, cfg)
         lines.append([(left, lk), (right, rk)])
         outer += [(i, nb, side) for nb, side in _neighbours(network, lane)]
     edges = _edges_in_path_frame([nb for _, nb, _ in outer], points[[i for i, _, _ in outer]],
@@ -170,6 +179,30 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
     for i, point_lines in enumerate(lines):
         _fill_slots(offset[i], kind[i], point_lines)
     return LaneLines(offset, kind, width, own_l, own_r, virtual, turn)
+
+
+PASS_SAMPLE = 5.0
+"""Spacing of the points ahead at which ``pass_room`` is checked [m]."""
+
+
+def _no_room_to_pass(path: ReferencePath, s: float, lk: int, rk: int, cfg: LaneLineConfig
+                     ) -> tuple[int, int]:
+    """``(lk, rk)`` with a crossable line made non-crossable where, within ``pass_room``
+    ahead and before the next junction, the line on that side of the path's lane is not
+    crossable; as they are where the path itself changes lanes within that stretch."""
+    end = s + cfg.pass_room
+    if any(b > s and a < end for a, b in path.lane_change_spans):
+        return lk, rk
+    cr, nr = int(LineKind.CROSSABLE), int(LineKind.NON_CROSSABLE)
+    for s_ahead in np.arange(s + PASS_SAMPLE, min(end, path.end_s) + 1e-9, PASS_SAMPLE):
+        if path.in_junction(float(s_ahead)):
+            break  # the road ends: beyond the junction is another road's marking
+        lane = path.road_lane_at(float(s_ahead))
+        if lk == cr and _line_kind(lane, "left", cfg.vclass) == nr:
+            lk = nr
+        if rk == cr and _line_kind(lane, "right", cfg.vclass) == nr:
+            rk = nr
+    return lk, rk
 
 
 def _fill_slots(offset: np.ndarray, kind: np.ndarray, lines: list[tuple[float, int]]) -> None:

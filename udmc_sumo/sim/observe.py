@@ -46,9 +46,13 @@ class ObserverConfig:
     [m]; >= 0."""
     lights_ahead: float = 150.0
     """Signals farther ahead along the route than this are not reported [m]; > 0."""
+    far_radius: float = 120.0
+    """Vehicles out to this distance are reported as ``Observation.far_vehicles`` [m]: a car
+    at 15 m/s 50 m away reaches a junction in 3 s, less than a left turn from rest takes
+    (sig_inter with 100 cars, seed 32: hit by a car 49 m away when the ego set off)."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("radius", "lights_ahead"), ("history_margin",))
+        check_positive(self, ("radius", "lights_ahead"), ("history_margin", "far_radius"))
 
 
 class Observer:
@@ -64,7 +68,7 @@ class Observer:
 
     def _subscribe(self) -> None:
         api, tc = self.session.api, self.session.constants
-        r = self.config.radius + self.config.history_margin
+        r = max(self.config.radius + self.config.history_margin, self.config.far_radius)
         api.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, r, [
             tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LENGTH,
             tc.VAR_WIDTH, tc.VAR_LANE_ID])
@@ -74,12 +78,13 @@ class Observer:
         if not self._subscribed:
             self._subscribe()
         ego = self.ego.state()
-        agents = self._agents(ego)
+        agents, far = self._agents(ego)
         return Observation(
             step=self.session.step_count - self._step0,
             time=(self.session.step_count - self._step0) * self.session.config.step_length,
             ego=ego,
             agents=agents,
+            far_vehicles=far,
             lights=self._lights(),
             lane=self._lane_context(ego),
             route_progress=float(self.session.api.vehicle.getDistance(EGO_ID)),
@@ -87,7 +92,8 @@ class Observer:
         )
 
     # ----------------------------------------------------------------------------------------
-    def _agents(self, ego: np.ndarray) -> tuple[Agent, ...]:
+    def _agents(self, ego: np.ndarray) -> tuple[tuple[Agent, ...], tuple[Agent, ...]]:
+        """The agents within the radius, and the vehicles beyond it out to ``far_radius``."""
         api, tc = self.session.api, self.session.constants
         seen: list[tuple[str, AgentKind, dict[int, object]]] = [
             (ident, AgentKind.VEHICLE, values)
@@ -110,6 +116,8 @@ class Observer:
             }))
         current: set[str] = set()
         agents: list[Agent] = []
+        far: list[Agent] = []
+        keep = self.config.radius + self.config.history_margin
         for ident, kind, v in seen:
             fx, fy = v[tc.VAR_POSITION]  # type: ignore[misc]
             yaw = yaw_from_sumo(float(v[tc.VAR_ANGLE]))  # type: ignore[arg-type]
@@ -118,26 +126,46 @@ class Observer:
             speed = float(v[tc.VAR_SPEED])  # type: ignore[arg-type]
             vel = np.array([speed * math.cos(yaw), speed * math.sin(yaw)])
             row = np.array([x, y, yaw, vel[0], vel[1]])
+            d = math.hypot(x - ego[0], y - ego[1])
+            is_far = kind is AgentKind.VEHICLE and d <= self.config.far_radius
+            if d > keep:  # far: no history kept (its rules read the present only)
+                if is_far:
+                    far.append(self._agent(ident, kind, v, row, speed, length, width,
+                                           np.repeat(row[None, :], HISTORY_LEN, axis=0)))
+                continue
             key = f"{kind.value}:{ident}"
             current.add(key)
             buf = self._hist.setdefault(key, deque(maxlen=HISTORY_LEN))
             buf.append(row)
-            if math.hypot(x - ego[0], y - ego[1]) > self.config.radius:
+            if d > self.config.radius:
+                if is_far:
+                    far.append(self._agent(ident, kind, v, row, speed, length, width,
+                                           self._padded(buf)))
                 continue
-            hist = np.array(buf)
-            if len(hist) < HISTORY_LEN:
-                hist = np.vstack([np.repeat(hist[:1], HISTORY_LEN - len(hist), axis=0), hist])
-            agents.append(Agent(
-                id=ident, kind=kind, pose=row[:3].copy(), velocity=vel, speed=speed,
-                accel=float(v.get(tc.VAR_ACCELERATION, 0.0)),  # type: ignore[arg-type]
-                length=length, width=width, history=hist,
-                lane_id=str(v.get(tc.VAR_LANE_ID, "")),
-            ))
+            agents.append(self._agent(ident, kind, v, row, speed, length, width,
+                                      self._padded(buf)))
         # An agent that left the history radius starts afresh if it comes back: no gaps.
         for key in set(self._hist) - current:
             del self._hist[key]
-        agents.sort(key=lambda a: math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1]))
-        return tuple(agents)
+        def dist(a: Agent) -> float:
+            return math.hypot(a.pose[0] - ego[0], a.pose[1] - ego[1])
+        return tuple(sorted(agents, key=dist)), tuple(sorted(far, key=dist))
+
+    @staticmethod
+    def _padded(buf: deque[np.ndarray]) -> np.ndarray:
+        hist = np.array(buf)
+        if len(hist) < HISTORY_LEN:
+            hist = np.vstack([np.repeat(hist[:1], HISTORY_LEN - len(hist), axis=0), hist])
+        return hist
+
+    def _agent(self, ident: str, kind: AgentKind, v: dict[int, object], row: np.ndarray,
+               speed: float, length: float, width: float, history: np.ndarray) -> Agent:
+        tc = self.session.constants
+        return Agent(id=ident, kind=kind, pose=row[:3].copy(), velocity=row[3:5].copy(),
+                     speed=speed,
+                     accel=float(v.get(tc.VAR_ACCELERATION, 0.0)),  # type: ignore[arg-type]
+                     length=length, width=width, history=history,
+                     lane_id=str(v.get(tc.VAR_LANE_ID, "")))
 
     def _lights(self) -> tuple[TrafficLight, ...]:
         api = self.session.api

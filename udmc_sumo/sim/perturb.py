@@ -50,13 +50,17 @@ class ObservationPerturber:
     def __init__(self, perturbation: Perturbation, seed: int) -> None:
         self.p = perturbation
         self.rng = np.random.default_rng(seed)
-        self._delayed: deque[tuple[Agent, ...]] = deque(maxlen=perturbation.latency_steps + 1)
+        self._delayed: deque[tuple[tuple[Agent, ...], tuple[Agent, ...]]] = deque(
+            maxlen=perturbation.latency_steps + 1)
         self._last_received: dict[str, Agent] = {}
 
     def __call__(self, obs: Observation) -> Observation:
-        self._delayed.append(obs.agents)
+        self._delayed.append((obs.agents, obs.far_vehicles))
         # Until latency_steps observations have passed, the oldest one is what has arrived.
-        arrived = self._delayed[0]
+        arrived, arrived_far = self._delayed[0]
+        return replace(obs, agents=self._receive(arrived), far_vehicles=self._receive(arrived_far))
+
+    def _receive(self, arrived: tuple[Agent, ...]) -> tuple[Agent, ...]:
         seen = []
         for agent in arrived:
             if self.p.drop_probability > 0 and self.rng.random() < self.p.drop_probability:
@@ -67,7 +71,7 @@ class ObservationPerturber:
             noisy = self._noisy(agent)
             self._last_received[agent.id] = noisy
             seen.append(noisy)
-        return replace(obs, agents=tuple(seen))
+        return tuple(seen)
 
     def _noisy(self, agent: Agent) -> Agent:
         if self.p.position_sd_m == 0 and self.p.speed_sd_mps == 0:
