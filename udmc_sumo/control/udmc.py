@@ -37,6 +37,7 @@ from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
 from udmc_sumo.control.rules.lane_change_gap import LaneChangeGate, held_reference
+from udmc_sumo.control.rules.line_relief import relieve_lines
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
@@ -316,6 +317,7 @@ class UDMCDriver:
         lines = horizon_lane_lines(self.path, self.context.network, s_steps,
                                    ocp.config.line_slots, _NO_TURN_LOCK if out_of_lane else None)
         line_offset, kind = lines.offset, lines.kind
+        on_path = np.ones(n, dtype=bool)
         if self.lane_gate is not None:
             front = 0.5 * self.context.vehicle.length
             hold = self.lane_gate.hold(obs.time, self.context.dt, n, ego, pose.s,
@@ -328,6 +330,7 @@ class UDMCDriver:
                 line_offset[off_path], kind[off_path] = lines_around(
                     self.context.network, hold.lane, ref[:, :2], ref[:, 2],
                     ocp.config.line_slots)
+                on_path = ~off_path
         lead = leader_index(self.path, agents.vehicles, pose.s, cfg.leader_range)
         fill_agent_slots(values, agents, lambda vehicles: lead,
                          ocp.config.potentials, cfg.uncertainty_aware, cfg.rules.bumper_ttc)
@@ -342,12 +345,19 @@ class UDMCDriver:
         values["u_prev"] = self._u_prev
         if "applied" in values:
             values["applied"] = self._applied.applied
-        values["line_offset"] = line_offset
         if cfg.rules.junction_approach is not None:
             kind = lock_approach(self.path, s_steps, kind, pose.r,
                                  pose.half_width - 0.5 * self.context.vehicle.width,
                                  cfg.rules.junction_approach,
                                  None if lead is None else agents.vehicles[lead].speed)
+        if cfg.rules.line_relief is not None and on_path.any():
+            # Rows held on another lane have that lane's lines, around the ego already.
+            rel_offset, rel_kind, _ = relieve_lines(
+                line_offset[on_path], kind[on_path], lines.virtual[on_path], pose.r,
+                0.5 * self.context.vehicle.width, cfg.rules.line_relief)
+            line_offset, kind = line_offset.copy(), kind.copy()
+            line_offset[on_path], kind[on_path] = rel_offset, rel_kind
+        values["line_offset"] = line_offset
         values["line_nr"] = (kind == 2).astype(float)
         values["line_cr"] = (kind == 1).astype(float)
         return values

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, fields
 
 from udmc_sumo.control.rules.junction_approach import JunctionApproachConfig
 from udmc_sumo.control.rules.lane_change_gap import LaneChangeGapConfig
+from udmc_sumo.control.rules.line_relief import LineReliefConfig
 from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
 from udmc_sumo.control.rules.pedestrian_stop import PedestrianStopConfig
 from udmc_sumo.control.rules.right_of_way import RightOfWayConfig
@@ -19,6 +20,7 @@ _KINDS: dict[str, type] = {
     "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
     "curve_speed_cap": bool, "standing_vehicle_stop": StandingVehicleStopConfig,
     "junction_approach": JunctionApproachConfig, "lane_change_gap": LaneChangeGapConfig,
+    "line_relief": LineReliefConfig,
 }
 
 
@@ -49,6 +51,9 @@ class RulesConfig:
     """No lane change in the last metres before a junction (``junction_approach``)."""
     lane_change_gap: LaneChangeGapConfig | None = field(default_factory=LaneChangeGapConfig)
     """The path's lane changes wait for a gap in the target lane (``lane_change_gap``)."""
+    line_relief: LineReliefConfig | None = field(default_factory=LineReliefConfig)
+    """A non-crossable line the ego's centre is beyond no longer throws it back
+    (``line_relief``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -65,4 +70,4 @@ class RulesConfig:
         return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
                    ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
                    curve_speed_cap=False, standing_vehicle_stop=None,
-                   junction_approach=None, lane_change_gap=None)
+                   junction_approach=None, lane_change_gap=None, line_relief=None)
