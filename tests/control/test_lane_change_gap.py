@@ -64,6 +64,20 @@ def test_the_gap_check_reads_followers_and_leaders_in_the_target_lane(ml_acc, s,
                        ego_at(network, 30.0, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG) is safe
 
 
+def test_at_the_lane_end_a_car_just_into_the_junction_counts(ml_acc) -> None:
+    # Held at the end of -1_0, the ego is level with a car that has just left -1_1 onto its
+    # junction lane: it is beside the ego, not gone.
+    network, _ = ml_acc
+    end = network.lane("-1_0").length - 3.0
+    via = next(c.via_lane for c in network.connections_from("-1_1") if c.via_lane)
+    just_in = car(network, via, 1.0, 2.0)
+    assert not gap_is_safe(network.lane("-1_1"), network, [just_in],
+                           ego_at(network, end, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG)
+    far_in = car(network, via, 12.0, 8.0)
+    assert gap_is_safe(network.lane("-1_1"), network, [far_in],
+                       ego_at(network, end, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG)
+
+
 def test_a_car_in_another_lane_does_not_count(ml_acc) -> None:
     network, _ = ml_acc
     beside_in_own_lane = car(network, "-1_0", 31.0, 0.0)

@@ -88,6 +88,9 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
     """``gap_is_safe``'s answer with the leader's rear in the lane."""
     s_ego = lane.local_coordinates(ego_xy)[0]
     behind_start = {lid: network.lane(lid).length for lid in network.incoming_lanes(lane.id)}
+    # Held at the lane's end, the ego is level with the cars that just left it: those on the
+    # junction lanes it leads to count too (Town10HD seed-1500 route 20 was hit by one).
+    ahead_from = {c.via_lane for c in network.connections_from(lane.id) if c.via_lane}
     safe, leader_rear = True, math.inf
     for a in vehicles:
         if a.lane_id == lane.id:
@@ -95,6 +98,8 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
         elif a.lane_id in behind_start:
             s_a = network.lane(a.lane_id).local_coordinates(a.pose[:2])[0] \
                 - behind_start[a.lane_id]
+        elif a.lane_id in ahead_from:
+            s_a = lane.length + network.lane(a.lane_id).local_coordinates(a.pose[:2])[0]
         else:
             continue
         if math.cos(float(a.pose[2]) - float(lane.heading_at(max(s_a, 0.0)))) < SAME_WAY_COS:
