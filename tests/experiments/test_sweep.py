@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from udmc_sumo.experiments.sweep_report import wilson_interval
@@ -175,6 +176,9 @@ def test_dead_worker_is_recorded_and_retried(tmp_path: Path) -> None:
     report = cli("sweep-report", str(out), "--no-figures")
     assert report.returncode == 0, report.stderr
     assert "goal not reached: time_limit" in report.stdout
+    # Cut at 2 s, no trial reached the goal; none collided: safe by the paper's criterion.
+    row = pd.read_csv(out / "report.csv").iloc[0]
+    assert (row["Success (%)"], row["Safe (%)"]) == (0.0, 100.0)
 
 
 def test_hanging_trial_is_a_timeout(tmp_path: Path) -> None:

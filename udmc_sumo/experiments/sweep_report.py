@@ -8,6 +8,8 @@ and value of every swept parameter:
 Success (%) [95 % CI]  trials that reached the goal with no collision and no rule violation,
                        with the Wilson score interval; every trial counts, also one that
                        failed (timed out, died, raised)
+Safe (%)               the paper's criterion: trials with no collision and no rule
+                       violation, whether or not they reached the goal in time
 Col., TRV              trials with a collision, with a rule violation, as x/N
 Travel Time (s)        mean ± sd over the trials that reached the goal
 Step Time (ms)         mean ± sd of the trials' mean Driver step time
@@ -57,6 +59,7 @@ def _flat(record: dict[str, Any]) -> dict[str, Any]:
         "collided": ok and bool(collisions), "violated": ok and bool(violations),
         "success": ok and bool(record.get("reached_goal")) and collisions == 0
         and violations == 0,
+        "safe": ok and collisions == 0 and violations == 0,
         "travel_time_s": record.get("travel_time_s"), "step_ms_mean": record.get("step_ms_mean"),
         "solver_failures": record.get("solver_failures") or 0,
         "wall_s": record.get("wall_s"), "run_dir": record.get("run_dir", ""),
@@ -98,6 +101,7 @@ def robustness_table(frame: pd.DataFrame) -> pd.DataFrame:
             "Trials": n,
             "Success (%)": f"{100 * k / n:.1f}",
             "95 % CI": f"[{100 * lo:.1f}, {100 * hi:.1f}]",
+            "Safe (%)": f"{100 * g['safe'].mean():.1f}",
             "Col.": f"{int(g['collided'].sum())}/{n}",
             "TRV": f"{int(g['violated'].sum())}/{n}",
             "Travel Time (s)": _mean_sd(g.loc[g["reached_goal"], "travel_time_s"]),
@@ -150,8 +154,8 @@ def failure_classes(out: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["Failure class", "Trials", "Example", "Detail"])
 
 
-SHOWN = ("scenario", "variant", *SWEPT, "Trials", "Success (%)", "95 % CI", "Col.", "TRV",
-         "Travel Time (s)", "Step Time (ms)", "Failed")
+SHOWN = ("scenario", "variant", *SWEPT, "Trials", "Success (%)", "95 % CI", "Safe (%)", "Col.",
+         "TRV", "Travel Time (s)", "Step Time (ms)", "Failed")
 REPORT_MD, REPORT_CSV = "report.md", "report.csv"
 
 
@@ -173,7 +177,9 @@ def write_report(out: Path, figures: bool = True) -> tuple[str, list[Path]]:
         f"# Sweep {out}", "",
         f"{len(frame)} trials ({int((frame['status'] != 'ok').sum())} failed to run), "
         f"{int(frame['success'].sum())} successes; {wall / 60:.1f} min of trial wall time.", "",
-        "Success: goal reached, no collision, no rule violation (95 % CI: Wilson score).", "",
+        "Success: goal reached, no collision, no rule violation (95 % CI: Wilson score). "
+        "Safe: no collision, no rule violation (the paper's criterion; a trial that ran out of "
+        "time behind a jam counts).", "",
         to_markdown(shown.astype(str)), "", "## Failures by class", "",
         to_markdown(failures.astype(str)) if len(failures) else "none", ""])
     written = [out / REPORT_MD, out / REPORT_CSV]
