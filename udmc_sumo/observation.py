@@ -57,6 +57,8 @@ class Agent:
     """Last ``HISTORY_LEN`` rows of ``AGENT_STATE``, oldest first, the current state last;
     front-padded with the oldest known row while the agent is new."""
     lane_id: str = ""
+    z: float = 0.0
+    """Height of its lane under it [m] (0 on a flat network)."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,9 @@ class Observation:
     distance_to_goal: float = float("inf")
     """Remaining distance along the route to the goal [m]."""
     extras: dict[str, float] = field(default_factory=dict)
+    ego_z: float = 0.0
+    """Height of the ego's lane under it [m]: on a bridge, the cars on the road below are not
+    in its way (``metrics.collisions``)."""
 
     def vehicles(self) -> tuple[Agent, ...]:
         return tuple(a for a in self.agents if a.kind is AgentKind.VEHICLE)

@@ -3,6 +3,7 @@ episode aggregator, and the rule checks on synthetic drives over the built-in ne
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -192,6 +193,18 @@ def _sumo_reports(ks: range):
         return StepFacts(sumo_collisions=(SumoContact("parked", "t", "collision", "-1_0"),)) \
             if k in ks else StepFacts()
     return facts
+
+
+def test_a_car_on_the_road_under_a_bridge_is_no_collision(ml_acc) -> None:
+    # The same footprints in the map's plane, 11 m apart in height (Town04's roads 39 and 47).
+    net, route = ml_acc
+    below = dataclasses.replace(agent("below", 60.0, -5.25), z=-11.0)
+    m = _drive(net, route, _straight(30.0, lambda x: -5.25, 80), agents_at=lambda k: (below,))
+    s = m.summary()
+    assert s["collisions"] == 0, s["events"]
+    level = dataclasses.replace(below, z=-1.0)  # a slope, not another level
+    m = _drive(net, route, _straight(30.0, lambda x: -5.25, 80), agents_at=lambda k: (level,))
+    assert m.summary()["collisions"] == 1
 
 
 def test_sumo_reports_merge_with_geometric_contacts(ml_acc) -> None:

@@ -27,6 +27,9 @@ from udmc_sumo.metrics.events import Detail, EventTracker
 from udmc_sumo.metrics.geometry import distances, overlaps, rectangles
 from udmc_sumo.observation import AgentKind, Observation
 
+LEVEL_M = 3.0
+"""Agents whose lane is this much higher or lower than the ego's are on another level [m]."""
+
 
 def _merge_sources(old: Detail, new: Detail) -> Detail:
     merged = dict(old)
@@ -56,8 +59,11 @@ class CollisionMonitor:
             corners = rectangles(np.array([a.pose for a in agents]),
                                  np.array([a.length for a in agents]),
                                  np.array([a.width for a in agents]))
-            hit = overlaps(ego_corners, corners)
-            gap = distances(ego_corners, corners, hit)
+            # Footprints overlap in the map's plane; on a bridge over a road (Town04's roads 39
+            # and 47, 11 m apart) the cars below are not touching the ego.
+            level = np.abs(np.array([a.z for a in agents]) - obs.ego_z) < LEVEL_M
+            hit = overlaps(ego_corners, corners) & level
+            gap = np.where(level, distances(ego_corners, corners, hit), np.inf)
             vehicle = np.array([a.kind is AgentKind.VEHICLE for a in agents])
             for key, mask in (("clearance_vehicle_m", vehicle), ("clearance_person_m", ~vehicle)):
                 if mask.any():

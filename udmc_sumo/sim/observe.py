@@ -71,7 +71,7 @@ class Observer:
         r = max(self.config.radius + self.config.history_margin, self.config.far_radius)
         api.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, r, [
             tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION, tc.VAR_LENGTH,
-            tc.VAR_WIDTH, tc.VAR_LANE_ID])
+            tc.VAR_WIDTH, tc.VAR_LANE_ID, tc.VAR_POSITION3D])
         self._subscribed = True
 
     def observe(self) -> Observation:
@@ -89,6 +89,7 @@ class Observer:
             lane=self._lane_context(ego),
             route_progress=float(self.session.api.vehicle.getDistance(EGO_ID)),
             distance_to_goal=self.distance_to_goal(ego),
+            ego_z=float(self.session.api.vehicle.getPosition3D(EGO_ID)[2]),
         )
 
     # ----------------------------------------------------------------------------------------
@@ -113,6 +114,7 @@ class Observer:
                 tc.VAR_LENGTH: api.person.getLength(ident),
                 tc.VAR_WIDTH: api.person.getWidth(ident),
                 tc.VAR_LANE_ID: api.person.getLaneID(ident),
+                tc.VAR_POSITION3D: api.person.getPosition3D(ident),
             }))
         current: set[str] = set()
         agents: list[Agent] = []
@@ -165,7 +167,8 @@ class Observer:
                      speed=speed,
                      accel=float(v.get(tc.VAR_ACCELERATION, 0.0)),  # type: ignore[arg-type]
                      length=length, width=width, history=history,
-                     lane_id=str(v.get(tc.VAR_LANE_ID, "")))
+                     lane_id=str(v.get(tc.VAR_LANE_ID, "")),
+                     z=float(v.get(tc.VAR_POSITION3D, (0.0, 0.0, 0.0))[2]))  # type: ignore[index]
 
     def _lights(self) -> tuple[TrafficLight, ...]:
         api = self.session.api
