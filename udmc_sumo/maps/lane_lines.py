@@ -195,9 +195,12 @@ def _no_room_to_pass(path: ReferencePath, s: float, lk: int, rk: int, cfg: LaneL
         return lk, rk
     cr, nr = int(LineKind.CROSSABLE), int(LineKind.NON_CROSSABLE)
     for s_ahead in np.arange(s + PASS_SAMPLE, min(end, path.end_s) + 1e-9, PASS_SAMPLE):
-        if path.in_junction(float(s_ahead)):
-            break  # the road ends: beyond the junction is another road's marking
-        lane = path.road_lane_at(float(s_ahead))
+        sa = float(s_ahead)
+        lane = path.lane_at(sa)  # once: in_junction and road_lane_at would look it up again
+        if lane.is_internal:
+            if any(a <= sa <= b for a, b, _ in path.junction_spans):
+                break  # the road ends: beyond the junction is another road's marking
+            lane = path.road_lane_at(sa)  # a short link between two roads
         if lk == cr and _line_kind(lane, "left", cfg.vclass) == nr:
             lk = nr
         if rk == cr and _line_kind(lane, "right", cfg.vclass) == nr:
