@@ -11,53 +11,14 @@ import numpy as np
 import pytest
 
 from udmc_sumo.driver import EgoMode
+from udmc_sumo.maps.lane import Lane
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.routing import plan_route
 from udmc_sumo.sim.ego import EGO_ID, Ego
-from udmc_sumo.sim.ego_shadow import MIN_DEPTH, SHADOW_ID, LaneShape, body_corners, shadow_point
+from udmc_sumo.sim.ego_shadow import MIN_DEPTH, SHADOW_ID, body_corners, shadow_point
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sumo_install import sumo_binary
 from udmc_sumo.vehicle import VehicleParams
-
-RIGHT = LaneShape("e_0", np.array([[0.0, -3.2], [100.0, -3.2]]), 3.2)
-MIDDLE = LaneShape("e_1", np.array([[0.0, 0.0], [100.0, 0.0]]), 3.2)
-LEFT = LaneShape("e_2", np.array([[0.0, 3.2], [100.0, 3.2]]), 3.2)
-"""Three straight lanes along +x, 3.2 m wide, centred on y = -3.2, 0 and 3.2."""
-
-
-def _shadow(y: float, x: float = 50.0, yaw: float = 0.0) -> tuple[str, np.ndarray] | None:
-    """Where the shadow of a 4.6 x 1.8 m car with its centre at (x, y) goes."""
-    front = np.array([x + 2.3 * math.cos(yaw), y + 2.3 * math.sin(yaw)])
-    found = shadow_point([RIGHT, MIDDLE, LEFT], front, body_corners(x, y, yaw, 4.6, 1.8))
-    return None if found is None else (found[0].lane_id, found[1])
-
-
-def test_inside_one_lane_the_ego_has_no_shadow() -> None:
-    assert _shadow(0.0) is None
-    assert _shadow(0.6) is None  # its left side 1.5 m left of the centre: still in e_1
-    assert _shadow(-2.6) is None  # nearly across: only its left side touches e_1's edge
-
-
-def test_across_a_lane_edge_the_shadow_stands_inside_the_other_lane() -> None:
-    # Centre 0.5 m before the edge: mapped to e_1, its left side in e_2.
-    lane, point = _shadow(1.1)
-    assert lane == "e_2" and point == pytest.approx([52.3, 1.6 + 0.2])
-    # Centre 0.5 m past the edge: mapped to e_2, its right side still in e_1.
-    lane, point = _shadow(2.1)
-    assert lane == "e_1" and point == pytest.approx([52.3, 1.6 - 0.2])
-    lane, _ = _shadow(-1.1)
-    assert lane == "e_0"
-
-
-def test_the_shadow_goes_once_the_body_has_left_the_lane_or_past_its_end() -> None:
-    assert _shadow(2.6) is None  # right side 1.7 m left of e_1's centre: out of it
-    assert _shadow(2.1, x=99.0) is None  # its front past the lanes' end
-
-
-def test_a_turned_body_counts_by_its_corners() -> None:
-    # Heading 20 deg to the left: the rear right corner is still in e_1.
-    assert _shadow(2.55, yaw=math.radians(20.0)) is not None
-    assert _shadow(2.55) is None
 
 
 def _three_lane_net(folder: Path) -> Path:
@@ -72,6 +33,55 @@ def _three_lane_net(folder: Path) -> Path:
     return net
 
 
+@pytest.fixture(scope="module")
+def lanes(tmp_path_factory: pytest.TempPathFactory) -> list[Lane]:
+    """The three lanes, along +x, 3.2 m wide, centred on y = -8.0 (e_0), -4.8, -1.6."""
+    network = RoadNetwork.load(_three_lane_net(tmp_path_factory.mktemp("three_lanes")))
+    return [network.lane(f"e_{k}") for k in range(3)]
+
+
+def _shadow(lanes: list[Lane], y: float, x: float = 50.0,
+            yaw: float = 0.0) -> tuple[str, np.ndarray] | None:
+    """Where the shadow of a 4.6 x 1.8 m car with its centre at (x, y + MIDDLE) goes, y [m]
+    from the middle lane's centre."""
+    y += MIDDLE
+    front = np.array([x + 2.3 * math.cos(yaw), y + 2.3 * math.sin(yaw)])
+    found = shadow_point(lanes, front, body_corners(x, y, yaw, 4.6, 1.8))
+    return None if found is None else (found[0].id, found[1])
+
+
+MIDDLE = -4.8
+
+
+def test_inside_one_lane_the_ego_has_no_shadow(lanes) -> None:
+    assert _shadow(lanes, 0.0) is None
+    assert _shadow(lanes, 0.6) is None  # its left side 1.5 m left of the centre: still in e_1
+    assert _shadow(lanes, -2.6) is None  # nearly across: only its left side touches e_1's edge
+
+
+def test_across_a_lane_edge_the_shadow_stands_inside_the_other_lane(lanes) -> None:
+    # Centre 0.5 m before the edge: mapped to e_1, its left side in e_2.
+    lane, point = _shadow(lanes, 1.1)
+    assert lane == "e_2" and point == pytest.approx([52.3, MIDDLE + 1.6 + 0.2])
+    # Centre 0.5 m past the edge: mapped to e_2, its right side still in e_1.
+    lane, point = _shadow(lanes, 2.1)
+    assert lane == "e_1" and point == pytest.approx([52.3, MIDDLE + 1.6 - 0.2])
+    lane, _ = _shadow(lanes, -1.1)
+    assert lane == "e_0"
+
+
+def test_the_shadow_goes_once_the_body_has_left_the_lane_or_past_its_end(lanes) -> None:
+    assert _shadow(lanes, 2.6) is None  # right side 1.7 m left of e_1's centre: out of it
+    end = lanes[1].position(lanes[1].length)[0]
+    assert _shadow(lanes, 2.1, x=end - 1.0) is None  # its front past the lanes' end
+
+
+def test_a_turned_body_counts_by_its_corners(lanes) -> None:
+    # Heading 20 deg to the left: the rear right corner is still in e_1.
+    assert _shadow(lanes, 2.55, yaw=math.radians(20.0)) is not None
+    assert _shadow(lanes, 2.55) is None
+
+
 @pytest.mark.parametrize("shadow", [True, False])
 def test_a_car_from_the_lane_beyond_does_not_cut_into_the_lane_the_ego_is_leaving(
         tmp_path: Path, shadow: bool) -> None:
@@ -84,7 +94,7 @@ def test_a_car_from_the_lane_beyond_does_not_cut_into_the_lane_the_ego_is_leavin
     params = VehicleParams()
     with SumoSession(SessionConfig(net_file=network.path)) as session:
         api = session.api
-        ego = Ego(session, params, EgoMode.MOVED)
+        ego = Ego(session, params, EgoMode.MOVED, network=network)
         if not shadow:
             ego.shadow = None
         ego.insert(route, 5.0, 8.0)

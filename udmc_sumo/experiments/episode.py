@@ -217,7 +217,7 @@ def run_episode(
             goal_xy = np.asarray(route.goal_lane.position(route.goal_s, 0.0))
             try:
                 with SumoSession(config) as session:
-                    ego = Ego(session, vehicle, driver.ego_mode, ego_plant)
+                    ego = Ego(session, vehicle, driver.ego_mode, ego_plant, network)
                     ego.insert(route, scenario.ego.start_speed, scenario.target_speed)
                     traffic = Traffic(session, network, scenario, route, seed, agents)
                     with session.quiet():

@@ -27,6 +27,7 @@ from udmc_sumo.sim.plant import Plant, PlantConfig
 from udmc_sumo.vehicle import VehicleParams
 
 if TYPE_CHECKING:
+    from udmc_sumo.maps.network import RoadNetwork
     from udmc_sumo.maps.routing import Route
     from udmc_sumo.sim.session import SumoSession
 
@@ -46,7 +47,7 @@ class EgoLostError(RuntimeError):
 
 class Ego:
     def __init__(self, session: SumoSession, params: VehicleParams, mode: EgoMode,
-                 plant: Plant | None = None) -> None:
+                 plant: Plant | None = None, network: RoadNetwork | None = None) -> None:
         self.session = session
         self.params = params
         self.mode = mode
@@ -64,9 +65,10 @@ class Ego:
         self.route_replans = 0
         """Times the moved ego was off its planned edges and SUMO's route was planned anew from
         where it was to the goal."""
-        self.shadow: EgoShadow | None = EgoShadow(session, EGO_TYPE)
+        self.shadow: EgoShadow | None = (None if network is None
+                                         else EgoShadow(session, EGO_TYPE, network))
         """Moved mode: the ego's shadow on the second lane its body overlaps
-        (``sim.ego_shadow``); ``None``: no shadow."""
+        (``sim.ego_shadow``, on ``network``'s lanes); ``None``: no shadow."""
 
     # -- set-up -----------------------------------------------------------------------------
     def insert(self, route: Route, start_speed: float, target_speed: float) -> None:
