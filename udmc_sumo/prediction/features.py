@@ -13,13 +13,19 @@ the prediction to the extrapolation.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
 
 from udmc_sumo.observation import HISTORY_LEN
-from udmc_sumo.prediction.base import wrap_angle
+from udmc_sumo.prediction.base import (
+    Prediction,
+    check_histories,
+    check_horizon,
+    wrap_angle,
+)
 from udmc_sumo.prediction.kinematic import CTRVConfig, lead_times, turn_rate
 
 BASES = ("cv", "ctrv", "zero", "path")
@@ -204,3 +210,27 @@ def to_world(h: np.ndarray, cfg: FeatureConfig, dt: float, local_mean: np.ndarra
     std[..., 1] = np.sqrt(s**2 * var_l + c**2 * var_t)
     std[..., 2] = local_std[..., 2]
     return mean, std
+
+
+def residual_prediction(model: str, histories: np.ndarray, dt: float, horizon: int,
+                        model_dt: float, max_horizon: int, cfg: FeatureConfig,
+                        predict_local: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+                        ) -> Prediction:
+    """``predict`` of a model that learns the residual from the base extrapolation (the IGPR,
+    the LSTM): the checks, ``predict_local(h)``'s agent-frame mean and std of ``horizon``
+    steps added to ``base_trajectory`` and turned into the world frame. ``model`` names it in
+    the errors; it was trained for ``model_dt`` and up to ``max_horizon`` steps."""
+    check_horizon(dt, horizon)
+    if abs(dt - model_dt) > 1e-9:
+        raise ValueError(f"the {model} model was trained for dt = {model_dt:g} s, got {dt:g} s")
+    if horizon > max_horizon:
+        raise ValueError(f"the {model} model predicts at most {max_horizon} steps, asked for "
+                         f"{horizon}")
+    h = check_histories(histories, exact_len=HISTORY_LEN)
+    if len(h) == 0:
+        empty = np.zeros((0, horizon, 3))
+        return Prediction(mean=empty, std=empty.copy(), dt=dt)
+    res_mean, res_std = predict_local(h)
+    local = res_mean + base_trajectory(h, cfg, model_dt, horizon)
+    mean, std = to_world(h, cfg, model_dt, local, res_std)
+    return Prediction(mean=mean, std=std, dt=dt)

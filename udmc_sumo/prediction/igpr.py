@@ -48,10 +48,8 @@ from udmc_sumo.prediction.base import (
     DEFAULT_HORIZON,
     Prediction,
     PredictionKind,
-    check_histories,
-    check_horizon,
 )
-from udmc_sumo.prediction.features import FeatureConfig, base_trajectory, features, to_world
+from udmc_sumo.prediction.features import FeatureConfig, features, residual_prediction
 
 log = logging.getLogger(__name__)
 
@@ -251,20 +249,8 @@ class IGPRPredictor:
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
                 horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         m = self.model
-        check_horizon(dt, horizon)
-        if abs(dt - m.dt) > 1e-9:
-            raise ValueError(f"the IGPR model was trained for dt = {m.dt:g} s, got {dt:g} s")
-        if horizon > m.horizon:
-            raise ValueError(f"the IGPR model predicts at most {m.horizon} steps, asked for "
-                             f"{horizon}")
-        h = check_histories(histories, exact_len=HISTORY_LEN)
-        if len(h) == 0:
-            empty = np.zeros((0, horizon, 3))
-            return Prediction(mean=empty, std=empty.copy(), dt=dt)
-        res_mean, res_std = m.predict_local(m.inputs(h), horizon, with_std)
-        local = res_mean + base_trajectory(h, m.features, m.dt, horizon)
-        mean, std = to_world(h, m.features, m.dt, local, res_std)
-        return Prediction(mean=mean, std=std, dt=dt)
+        return residual_prediction("IGPR", histories, dt, horizon, m.dt, m.horizon, m.features,
+                                   lambda h: m.predict_local(m.inputs(h), horizon, with_std))
 
 
 # -- loading and checking ---------------------------------------------------------------------

@@ -37,16 +37,13 @@ from udmc_sumo.prediction.base import (
     DEFAULT_HORIZON,
     Prediction,
     PredictionKind,
-    check_histories,
-    check_horizon,
     wrap_angle,
 )
 from udmc_sumo.prediction.features import (
     FeatureConfig,
-    base_trajectory,
     frame_yaw,
+    residual_prediction,
     rotate_to_frame,
-    to_world,
 )
 from udmc_sumo.prediction.igpr import MODELS_DIR, ModelFileError
 
@@ -258,18 +255,6 @@ class LSTMPredictor:
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
                 horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         m = self.model
-        check_horizon(dt, horizon)
-        if abs(dt - m.dt) > 1e-9:
-            raise ValueError(f"the LSTM model was trained for dt = {m.dt:g} s, got {dt:g} s")
-        if horizon > m.sizes.horizon:
-            raise ValueError(f"the LSTM model predicts at most {m.sizes.horizon} steps, asked "
-                             f"for {horizon}")
-        h = check_histories(histories, exact_len=HISTORY_LEN)
-        if len(h) == 0:
-            empty = np.zeros((0, horizon, 3))
-            return Prediction(mean=empty, std=empty.copy(), dt=dt)
-        res_mean, res_std = m.predict_local(h, horizon)
-        local = res_mean + base_trajectory(h, m.frame, m.dt, horizon)
-        mean, std = to_world(h, m.frame, m.dt, local, res_std)
         # The std costs nothing extra here: it comes out of the same forward pass.
-        return Prediction(mean=mean, std=std, dt=dt)
+        return residual_prediction("LSTM", histories, dt, horizon, m.dt, m.sizes.horizon,
+                                   m.frame, lambda h: m.predict_local(h, horizon))
