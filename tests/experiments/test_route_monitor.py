@@ -33,11 +33,33 @@ def test_junction_lanes_are_on_the_route_and_other_roads_are_not(sig_route) -> N
     net, route = sig_route
     mon = RouteMonitor(net, route)
     start = route.start_lane.position(route.start_s)
+    far = (start[0] + 40.0, start[1] + 40.0)
+    other = next(ln for ln in net.lanes.values()
+                 if not ln.is_internal and ln.edge_id not in route.edges
+                 and mon._centrelines.query(ln.position(0.5 * ln.length))[0] > 2 * ln.width)
+    cases = ((start, route.edges[0]), (far, ":any_junction_lane"),
+             (other.position(0.5 * other.length), other.edge_id), (far, None))
+    for k, (xy, edge) in enumerate(cases):
+        mon(_obs(0.05 * k, xy, route.length_m, edge))
+    assert mon.on_route == [True, True, False, False]
+
+
+def test_a_centre_on_a_route_lane_is_on_the_route_whatever_lane_sumo_names(sig_route) -> None:
+    """On the seam of a lane and a junction SUMO may name no lane for the moved ego, or the
+    opposite road's lane, for a step (Town03: '85_4', 3.9 m away, between junction 268 and
+    the route's edge -85): the leaderboard finds the lane by position, and so does the
+    monitor. Half a lane width beside the route's outermost lane is off it."""
+    net, route = sig_route
+    mon = RouteMonitor(net, route)
+    lane = route.start_lane
+    on = lane.position(route.start_s, 0.4 * lane.width)
     other = next(ln.edge_id for ln in net.lanes.values()
                  if not ln.is_internal and ln.edge_id not in route.edges)
-    for k, edge in enumerate((route.edges[0], ":any_junction_lane", other, None)):
-        mon(_obs(0.05 * k, start, route.length_m, edge))
-    assert mon.on_route == [True, True, False, False]
+    mon(_obs(0.0, on, route.length_m, None))
+    mon(_obs(0.05, on, route.length_m, other))
+    rightmost = next(ln for ln in net.edge_lanes(lane.edge_id) if ln.index == 0)
+    mon(_obs(0.1, rightmost.position(route.start_s, -rightmost.width), route.length_m, None))
+    assert mon.on_route == [True, True, False]
 
 
 def test_monitor_ends_on_deviation_and_records_where_the_ego_drove(sig_route) -> None:
@@ -64,9 +86,11 @@ def test_infractions_of_a_run(sig_route) -> None:
     net, route = sig_route
     mon = RouteMonitor(net, route)
     start = np.asarray(route.start_lane.position(route.start_s))
-    for k in range(40):  # 2 s on the route, then 1 s off every lane, then back
-        edge = None if 20 <= k < 30 else route.edges[0]
-        mon(_obs(0.05 * k, tuple(start + np.array([0.0, 0.5 * k])), route.length_m - 0.5 * k, edge))
+    for k in range(40):  # 2 s on the route, then 1 s off every lane 15 m east, then back
+        off = 20 <= k < 30
+        edge = None if off else route.edges[0]
+        xy = start + np.array([15.0 if off else 0.0, 0.5 * k])
+        mon(_obs(0.05 * k, tuple(xy), route.length_m - 0.5 * k, edge))
     events = [
         {"kind": "collision", "t": 0.5, "other": "car_1", "other_kind": "vehicle"},
         {"kind": "collision", "t": 3.0, "other": "car_1", "other_kind": "vehicle"},  # same: merged
@@ -82,7 +106,7 @@ def test_infractions_of_a_run(sig_route) -> None:
     assert kinds.count(InfractionKind.RED_LIGHT) == 1
     assert kinds.count(InfractionKind.COLLISION_LAYOUT) == 1
     off = [i for i in infs if i.kind is InfractionKind.OFF_ROUTE]
-    assert len(off) == 1 and off[0].distance_m == pytest.approx(10 * 0.5)
+    assert len(off) == 1 and off[0].distance_m == pytest.approx(np.hypot(15.0, 0.5) + 9 * 0.5)
     red = next(i for i in infs if i.kind is InfractionKind.RED_LIGHT)
     assert (red.x, red.y) == pytest.approx(tuple(start + np.array([0.0, 0.5 * 30])))
     assert [i.t for i in infs] == sorted(i.t for i in infs)

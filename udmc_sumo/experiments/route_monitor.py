@@ -11,9 +11,13 @@ record and the episode's metric events into the leaderboard's infractions.
 On the route's lanes means, as leaderboard 1.0's ``OutsideRouteLanesTest`` has it, on a lane
 of one of the route's roads (any lane of a route edge: a lane change is not off the route), or
 inside a junction, where that test does not judge lanes (SUMO's junction lanes overlap, and the
-lane it names for a car moved by position is often another turn's). Off every lane (the centre
-on no lane SUMO knows) is off the route too. A wrong turn is judged where it leads: on a road
-of no route edge, or 30 m from the route (``RouteEndChecker``'s deviation).
+lane it names for a car moved by position is often another turn's). That test finds the lane by
+position; SUMO's lane for the moved ego is not always it: on the seam where a lane meets a
+junction it may name no lane, or a lane of the opposite road 4 m away, for a step. So a centre
+within half a lane's width of a route lane's centreline is on the route whatever SUMO names.
+Off every lane (the centre on no lane SUMO knows, and on no route lane) is off the route too.
+A wrong turn is judged where it leads: on a road of no route edge, or 30 m from the route
+(``RouteEndChecker``'s deviation).
 """
 
 from __future__ import annotations
@@ -71,9 +75,11 @@ class RouteMonitor:
         self.checker = RouteEndChecker(self.route.length_m, self.conditions)
         self.edges = frozenset(self.route.edges)
         lanes = [self.network.lanes[i] for i in sorted(route_lanes(self.network, self.route))]
-        points = np.vstack([ln.positions(np.linspace(0.0, ln.length, max(
-            2, math.ceil(ln.length / CENTRELINE_STEP_M) + 1))) for ln in lanes])
-        self._centrelines = cKDTree(points)
+        samples = [ln.positions(np.linspace(0.0, ln.length, max(
+            2, math.ceil(ln.length / CENTRELINE_STEP_M) + 1))) for ln in lanes]
+        self._centrelines = cKDTree(np.vstack(samples))
+        self._half_widths = np.concatenate([np.full(len(p), 0.5 * ln.width)
+                                            for p, ln in zip(samples, lanes, strict=True)])
 
     @property
     def progress_m(self) -> float:
@@ -86,13 +92,15 @@ class RouteMonitor:
 
     def __call__(self, obs: Observation) -> str | None:
         x, y = float(obs.ego[0]), float(obs.ego[1])
-        deviation = float(self._centrelines.query((x, y))[0])
+        dist, nearest = self._centrelines.query((x, y))
+        deviation = float(dist)
         progress = self.route.length_m - obs.distance_to_goal \
             if math.isfinite(obs.distance_to_goal) else 0.0
         self.t.append(float(obs.time))
         self.xy.append((x, y))
-        self.on_route.append(obs.lane is not None and (obs.lane.in_junction
-                                                       or obs.lane.edge_id in self.edges))
+        self.on_route.append(deviation <= self._half_widths[nearest]
+                             or (obs.lane is not None and (obs.lane.in_junction
+                                                           or obs.lane.edge_id in self.edges)))
         self.deviation_m.append(deviation)
         reason = self.checker.check(obs.time, progress, deviation)
         if reason is None:
