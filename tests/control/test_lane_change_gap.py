@@ -13,6 +13,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
     gap_is_safe,
     held_reference,
+    target_gap,
 )
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
@@ -83,6 +84,32 @@ def test_a_car_in_another_lane_does_not_count(ml_acc) -> None:
     beside_in_own_lane = car(network, "-1_0", 31.0, 0.0)
     assert gap_is_safe(network.lane("-1_1"), network, [beside_in_own_lane],
                        ego_at(network, 30.0, 0.0)[:2], 0.0, HALF_LENGTH, CONFIG)
+
+
+def test_a_car_overtaking_the_ego_is_no_queue_to_stop_behind(ml_acc) -> None:
+    # Town03 seed-2000 route 7: a car at 13 m/s drew level with the held ego at 8.6 m/s. Its
+    # centre 0.2 m ahead made it the leader, and "stop behind the leader" put the stop 5 m
+    # behind the ego: the reference ran backwards, the solve failed, the ego swerved into it.
+    network, path = ml_acc
+    target = network.lane("-1_1")
+    ego = ego_at(network, 30.0, 8.6)
+    overtaking = car(network, "-1_1", 30.2, 13.0)
+    gap = target_gap(target, network, [overtaking], ego[:2], 8.6, HALF_LENGTH, CONFIG)
+    assert not gap.safe and math.isinf(gap.leader_rear)
+    slower = car(network, "-1_1", 30.2, 8.0)
+    gap = target_gap(target, network, [slower], ego[:2], 8.6, HALF_LENGTH, CONFIG)
+    assert not gap.safe and gap.leader_rear == pytest.approx(30.2 - 2.5, abs=0.05)
+    # Behind a slower car level with it, the held ego stops where it is, not behind itself.
+    gate = LaneChangeGate(path, network, CONFIG)
+    hold = gate.hold(0.0, 0.05, 10, ego, path.local_coordinates(ego[:2])[0], [slower],
+                     HALF_LENGTH)
+    assert hold is not None and hold.stop_s == pytest.approx(30.0, abs=0.05)
+    s0 = path.local_coordinates(ego[:2])[0]
+    s_steps = s0 + 0.05 * np.arange(1, 11) * 8.6
+    ref = np.column_stack([path.position(s_steps), path.heading_at(s_steps), np.full(10, 8.6)])
+    held, _ = held_reference(ref, hold, d_max=3.0)
+    s_held = network.lane("-1_0").local_coordinates_many(held[:, :2])[0]
+    assert np.all(s_held >= 30.0 - 0.05) and np.all(held[:, 3] == 0.0)
 
 
 def test_without_a_gap_the_reference_stays_on_the_lane_and_returns_after(ml_acc) -> None:

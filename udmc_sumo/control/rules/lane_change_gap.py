@@ -50,10 +50,14 @@ class LaneChangeGapConfig:
     """After a hold, the reference returns to the path over this time [s]."""
     end_margin: float = 3.0
     """While held, the ego's front stops this far before the end of its lane [m]."""
+    pull_away_speed: float = 1.0
+    """A leader in the target lane faster than the ego by more than this is overtaking it,
+    not a queue: the held ego does not stop behind it [m/s]."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("lookahead_time", "min_lookahead", "safe_decel", "release_time"),
-                       ("rear_time_gap", "front_time_gap", "min_gap", "end_margin"))
+                       ("rear_time_gap", "front_time_gap", "min_gap", "end_margin",
+                        "pull_away_speed"))
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,8 @@ class Hold:
 @dataclass(frozen=True)
 class Gap:
     """What the target lane offers: room or not, and the rear of the nearest vehicle ahead
-    of the ego in it [m along the lane] (``inf``: none), which a held ego stops behind."""
+    of the ego in it that is not pulling away [m along the lane] (``inf``: none), which a
+    held ego stops behind."""
 
     safe: bool
     leader_rear: float = math.inf
@@ -111,7 +116,11 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
         else:  # a leader: the ego must not run into it
             gap = s_a - s_ego - reach
             need = v0 * config.front_time_gap + _braking(v0, a.speed, config.safe_decel)
-            leader_rear = min(leader_rear, s_a - 0.5 * a.length)
+            # A car overtaking the ego has its centre ahead as it draws level: stopping
+            # behind its rear meant a stop behind the ego (Town03, seed-2000 route 7: the
+            # reference jumped back, the solve failed and the ego swerved into the car).
+            if a.speed <= v0 + config.pull_away_speed:
+                leader_rear = min(leader_rear, s_a - 0.5 * a.length)
         if gap < config.min_gap + need:
             safe = False
     return Gap(safe=safe, leader_rear=leader_rear)
@@ -154,6 +163,8 @@ class LaneChangeGate:
                     rear_xy = target.position(gap.leader_rear)
                     stop = min(stop, lane.local_coordinates(rear_xy)[0] - cfg.min_gap
                                - half_length)
+                # Never behind the ego: a reference that runs backwards is no stop.
+                stop = max(stop, lane.local_coordinates(ego[:2])[0])
                 return Hold(lane=lane, weight=np.zeros(n), stop_s=stop)
         if self._held is None:
             return None
