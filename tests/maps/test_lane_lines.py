@@ -79,14 +79,18 @@ def test_lane_lines_turn_vpf_locks_the_turning_lane(paths: dict[str, ReferencePa
                                                     nets: dict[str, RoadNetwork]) -> None:
     path, net = paths["ml_acc"], nets["ml_acc"]
     entry = path.junction_spans[0][0]
-    s = [entry - 45.0, entry - 31.0, entry - 25.0, entry - 3.0]
+    s = [entry - 65.0, entry - 45.0, entry - 31.0, entry - 25.0, entry - 3.0]
     lines = lane_lines(path, net, s)
     # In the left lane before the left turn: left the opposing boundary, right the broken line
-    # to the right lane, locked (non-crossable) within the last 30 m.
-    assert lines.offset[:, :2] == pytest.approx(np.tile([1.75, -1.75], (4, 1)), abs=0.05)
-    assert lines.kind[:, 1].tolist() == [1, 1, 2, 2]
-    assert lines.turn.tolist() == [0, 0, 1, 1]
-    unlocked = lane_lines(path, net, s, config=LaneLineConfig(turn_lookahead=0.0))
+    # to the right lane, locked (non-crossable) within the last 30 m, and no pass begun within
+    # pass_room (30 m) before the lock: it would end beside the turning lane.
+    assert lines.offset[:, :2] == pytest.approx(np.tile([1.75, -1.75], (5, 1)), abs=0.05)
+    assert lines.kind[:, 1].tolist() == [1, 2, 2, 2, 2]
+    assert lines.turn.tolist() == [0, 0, 0, 1, 1]
+    no_room = lane_lines(path, net, s, config=LaneLineConfig(pass_room=0.0))
+    assert no_room.kind[:, 1].tolist() == [1, 1, 1, 2, 2]
+    s = s[1:]
+    unlocked = lane_lines(path, net, s, config=LaneLineConfig(turn_lookahead=0.0, pass_room=0.0))
     assert unlocked.kind[:, 1].tolist() == [1, 1, 1, 1]
     # No lock while the lane change into the turning lane is still ahead ...
     change_start, change_end = path.lane_change_spans[-1]

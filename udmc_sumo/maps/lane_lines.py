@@ -46,7 +46,8 @@ class LaneLineConfig:
     """Vehicle class whose lane-change permissions make a line crossable."""
     pass_room: float = 30.0
     """A broken line is crossable only if it stays crossable this far ahead, up to the next
-    junction, unless the path itself changes lanes there [m]: a pass needs room to come back.
+    junction, and no turn's lock (``turn_lookahead``) begins in it, unless the path itself
+    changes lanes there [m]: a pass needs room to come back.
     With 100 cars on sig_inter the ego passed a slow car into the right lane 16 m before the
     line between the lanes turned solid; beyond it F_NR threw the ego back across at full lock
     into the oncoming lane (seeds 1 and 3). Three seconds at 30 km/h is 25 m."""
@@ -169,7 +170,14 @@ def lane_lines(path: ReferencePath, network: RoadNetwork, s_values: Sequence[flo
         if turn[i]:
             lk = rk = nr
         elif int(LineKind.CROSSABLE) in (lk, rk) and cfg.pass_room > 0.0:
-            lk, rk = _no_room_to_pass(path, float(s), lk, rk, cfg)
+            if path.turn_ahead(float(s), cfg.turn_lookahead + cfg.pass_room, cfg.turn_angle,
+                               network):
+                # The turn's lock lies within pass_room: a pass begun here would end beside
+                # the turning lane (Town10HD: the ego passed a queue starting up at green
+                # 42 m before its right turn and reached the junction in the next lane).
+                lk, rk = nr, nr
+            else:
+                lk, rk = _no_room_to_pass(path, float(s), lk, rk, cfg)
         lines.append([(left, lk), (right, rk)])
         outer += [(i, nb, side) for nb, side in _neighbours(network, lane)]
     edges = _edges_in_path_frame([nb for _, nb, _ in outer], points[[i for i, _, _ in outer]],
