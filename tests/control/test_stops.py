@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from udmc_testing import DATA, EGO, carla_town_missing
 
-from udmc_sumo.control.stops import light_to_stop_for, light_walls
+from udmc_sumo.control.stops import light_to_stop_for, light_walls, queue_light_line
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
 from udmc_sumo.maps.reference_path import ReferencePath
@@ -50,6 +50,27 @@ def test_walls_span_the_lane_on_a_straight_way_to_the_line(sig_inter) -> None:
     stop = light_to_stop_for([red(line, 37.0)], path, line_s - 40.0, 5.0, HALF_WIDTH, 3.0)
     assert stop is not None and stop.tl[4:].tolist() == [left, right]
     assert abs(stop.line_s - line_s) < 0.5
+
+
+def test_the_queue_of_a_light_ends_at_its_line_whatever_its_colour(sig_inter) -> None:
+    # Cars standing before a light that has just turned green are its queue starting up, not
+    # cars to pass (Town10HD: the ego passed one a second after green and reached the junction
+    # in the lane beside its turn); so the queue's end is the line at every colour but OFF.
+    path, line = sig_inter
+    line_s, _ = path.local_coordinates(line[:2])
+    s0 = line_s - 40.0
+    for state in (LightState.RED, LightState.YELLOW, LightState.GREEN):
+        light = TrafficLight(tls_id="t", link_index=0, state=state, distance=37.0,
+                             stop_line=line)
+        assert queue_light_line([light], path, s0) == pytest.approx(line_s, abs=0.5)
+    off = TrafficLight(tls_id="t", link_index=0, state=LightState.OFF, distance=37.0,
+                       stop_line=line)
+    assert queue_light_line([off], path, s0) is None
+    behind = red(line, -3.0)  # passed already
+    assert queue_light_line([behind], path, s0) is None
+    assert light_to_stop_for([TrafficLight(tls_id="t", link_index=0, state=LightState.GREEN,
+                                           distance=37.0, stop_line=line)],
+                             path, s0, 5.0, HALF_WIDTH, 3.0) is None
 
 
 def test_walls_enclose_an_ego_on_the_next_lane(sig_inter) -> None:

@@ -66,6 +66,22 @@ def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: f
     return None
 
 
+def queue_light_line(lights: Iterable[TrafficLight], path: ReferencePath, s0: float
+                     ) -> float | None:
+    """Path position of the first working light's stop line ahead, whatever its colour
+    (``None``: none): the cars standing in the ego's lane before it are its queue, waiting for
+    it or, just after green, starting up one after another; not cars to pass."""
+    for light in lights:
+        if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
+            continue
+        if light.state is LightState.OFF:
+            return None
+        line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
+                                           window=light.distance + STOP_LINE_WINDOW_M)
+        return line_s
+    return None
+
+
 def light_walls(path: ReferencePath, s0: float, line_s: float, stop_line: np.ndarray,
                 half_width: float, ego_xy: np.ndarray | None = None) -> tuple[float, float]:
     """F_TL's lateral walls (eq. 23's d_yl, d_yr), as the offsets ``(left, right)`` [m] from the

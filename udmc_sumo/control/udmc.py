@@ -43,7 +43,13 @@ from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
 from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
 from udmc_sumo.control.rules.switches import RulesConfig
-from udmc_sumo.control.stops import Stop, light_to_stop_for, nearest_stop, virtual_stop_line
+from udmc_sumo.control.stops import (
+    Stop,
+    light_to_stop_for,
+    nearest_stop,
+    queue_light_line,
+    virtual_stop_line,
+)
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
 from udmc_sumo.maps.lane_lines import LaneLineConfig, lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
@@ -257,7 +263,11 @@ class UDMCDriver:
         # waiting across the junction): the nearer stop counts.
         standing: Stop | None = None
         if rules.standing_vehicle_stop is not None:
-            queue_end = None if light is None or not rules.red_light_stop else light.line_s
+            # At green the queue starts up one car after another, its head first: the ego
+            # waits its turn (Town10HD: passing a queue's last car a second after green, the
+            # ego reached the junction in the lane beside its turn and cut across a car).
+            queue_end = None if not rules.red_light_stop else \
+                queue_light_line(obs.lights, self.path, s0)
             line_s = standing_vehicle_line(self.path, obs.vehicles(), s0,
                                            0.5 * self.context.vehicle.width, front,
                                            rules.standing_vehicle_stop, v0=v0,
