@@ -6,17 +6,19 @@ import math
 
 import numpy as np
 import pytest
-from udmc_testing import DATA, EGO, carla_town_missing
+from udmc_testing import DATA, EGO, TOWN03, TOWN03_MISSING, carla_town_missing
 
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGapConfig,
     LaneChangeGate,
     gap_is_safe,
     held_reference,
+    path_from_lane,
     target_gap,
 )
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
+from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.lane_lines import lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent, AgentKind
@@ -137,6 +139,66 @@ def test_without_a_gap_the_reference_stays_on_the_lane_and_returns_after(ml_acc)
     later = gate.hold(1.0, 0.05, 10, ego, s0, [], HALF_LENGTH)
     assert later is not None and 0.0 < later.weight[0] < later.weight[-1] < 1.0
     assert gate.hold(1.0 + CONFIG.release_time, 0.05, 10, ego, s0, [], HALF_LENGTH) is None
+
+
+def test_standing_held_for_replan_after_the_ego_is_stuck_once(ml_acc) -> None:
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    moving, standing = ego_at(network, 30.0, 2.0), ego_at(network, 30.0, 0.0)
+    s0 = path.local_coordinates(standing[:2])[0]
+    beside = car(network, "-1_1", 28.0, 0.0)  # a standing queue's car, level with the ego
+    t = 0.0
+    for _ in range(20):  # held while moving: not stuck, however long
+        assert gate.hold(t, 0.05, 10, moving, s0, [beside], HALF_LENGTH) is not None
+        assert gate.stuck_on(t) is None
+        t += 0.5
+    start = t
+    while t < start + CONFIG.replan_after + 1.0:
+        gate.hold(t, 0.05, 10, standing, s0, [beside], HALF_LENGTH)
+        stuck = gate.stuck_on(t)
+        if t - start < CONFIG.replan_after:
+            assert stuck is None
+        else:
+            assert stuck is not None and stuck.id == "-1_0"
+            break
+        t += 0.5
+    gate.hold(t + 0.5, 0.05, 10, standing, s0, [beside], HALF_LENGTH)
+    assert gate.stuck_on(t + 0.5) is None  # asked once per hold
+
+
+def test_a_lane_that_does_not_lead_on_keeps_the_change(ml_acc) -> None:
+    # ml_acc's -1_0 leads only to 2_0, off the route (-1, -3): the change must be made.
+    network, _ = ml_acc
+    start, heading, goal = EGO["ml_acc"]
+    route = network.route(start, goal, start_heading=heading)
+    lane = network.lane("-1_0")
+    assert path_from_lane(LaneGraph.build(network), route, lane,
+                          np.array(lane.position(30.0))) is None
+
+
+@pytest.mark.skipif(TOWN03 is None, reason=TOWN03_MISSING)
+def test_at_a_lane_end_that_leads_on_the_path_is_planned_from_the_ego() -> None:
+    # Town03 seed-2000 route 13: both lanes of road 76 turn right onto road 36; the path took
+    # the left one (-76_4) and the ego stood 170 s at the end of -76_3 beside a queue.
+    from udmc_sumo.experiments.route_trials import load_town
+
+    network = load_town(TOWN03)
+    graph = LaneGraph.build(network)
+    lane = network.lane("-76_3")
+    route = network.route(lane.position(200.0), network.lane("33_5").position(20.0))
+    assert route.edges[:2] == ("-76", "36")
+    planned = ReferencePath.from_route(network, route, graph=graph)
+    assert planned.lane_change_spans[0][0] < planned.junction_spans[0][0]
+    at_end = np.array(lane.position(lane.length - 4.0))
+    path = path_from_lane(graph, route, lane, at_end)
+    assert path is not None
+    entry = path.junction_spans[0][0]
+    assert path.lane_at(0.0).id == "-76_3" and path.road_lane_at(entry - 0.5).id == "-76_3"
+    assert all(a > entry for a, _ in path.lane_change_spans)
+    assert np.linalg.norm(path.position(0.0) - at_end) < 0.1
+    # 100 m before the end the change can still be made: no new path.
+    assert path_from_lane(graph, route, lane, np.array(lane.position(lane.length - 100.0))) \
+        is None
 
 
 def test_once_across_the_ego_finishes_the_change(ml_acc) -> None:

@@ -36,7 +36,11 @@ from udmc_sumo.control.reference import SpeedProfileConfig, speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
-from udmc_sumo.control.rules.lane_change_gap import LaneChangeGate, held_reference
+from udmc_sumo.control.rules.lane_change_gap import (
+    LaneChangeGate,
+    held_reference,
+    path_from_lane,
+)
 from udmc_sumo.control.rules.line_relief import relieve_lines
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
@@ -51,6 +55,7 @@ from udmc_sumo.control.stops import (
     virtual_stop_line,
 )
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
+from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.lane_lines import LaneLineConfig, lines_around
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Observation
@@ -175,12 +180,8 @@ class UDMCDriver:
             self.ocp = UdmcOcp(cfg.ocp, context.vehicle, cfg.rules, context.dt)
         self.predictors = {kind: make_predictor(cfg.predictor, kind)
                            for kind in ("vehicle", "pedestrian")}
-        self.path = ReferencePath.from_route(context.network, context.route)
-        row = cfg.rules.right_of_way
-        self.junctions = None if row is None else JunctionYield(self.path, context.network, row)
-        gap = cfg.rules.lane_change_gap
-        self.lane_gate = None if gap is None else LaneChangeGate(self.path, context.network, gap)
-        self._s: float | None = None
+        self._graph = LaneGraph.build(context.network)
+        self._follow(ReferencePath.from_route(context.network, context.route, graph=self._graph))
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
@@ -193,6 +194,15 @@ class UDMCDriver:
             position_sd=cfg.agent_position_sd, speed_sd=cfg.agent_speed_sd,
             latency_steps=cfg.agent_latency_steps), context.dt) if cfg.track_agents else None)
 
+    def _follow(self, path: ReferencePath) -> None:
+        """Take ``path`` as the reference, with the rules that read it."""
+        net, rules = self.context.network, self.config.rules
+        self.path = path
+        row, gap = rules.right_of_way, rules.lane_change_gap
+        self.junctions = None if row is None else JunctionYield(path, net, row)
+        self.lane_gate = None if gap is None else LaneChangeGate(path, net, gap)
+        self._s: float | None = None
+
     # -- one step -----------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
         if self.ocp is None:
@@ -200,6 +210,12 @@ class UDMCDriver:
         t0 = time.perf_counter()
         if self.tracker is not None:
             obs = replace(obs, agents=self.tracker.update(obs.agents, obs.time))
+        stuck = None if self.lane_gate is None else self.lane_gate.stuck_on(obs.time)
+        if stuck is not None:  # held long at a lane's end: is the change needed at all?
+            path = path_from_lane(self._graph, self.context.route, stuck, obs.ego[:2])
+            if path is not None:
+                log.info("t=%.2f s: held on %s, planning again from it", obs.time, stuck.id)
+                self._follow(path)
         pose = self._observe(obs)
         agents = self._predict(obs, pose)
         t1 = time.perf_counter()

@@ -12,20 +12,28 @@ mirror: one behind must stay ``rear_time_gap`` (plus what it needs to brake to t
 at ``safe_decel``) behind the ego's rear, one ahead ``front_time_gap`` ahead of its front.
 Without such a gap the reference is held on the lane of origin, its speed capped to stop at the
 lane's end, and once the gap opens it returns to the path over ``release_time``.
+
+Held standing for ``replan_after`` seconds, the ego asks whether it needs the change at all:
+where its own lane also leads to the route's next road (Town03: both lanes of road 76 turn
+right onto road 36, the path had chosen the left one for a later turn), the path is planned
+again from where the ego stands, along the same roads (``path_from_lane``). Beside a queue
+that SUMO's drivers never open (they do not know the ego wants in) the ego had waited 170 s.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.lane import Lane
+from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.maps.routing import Route
 from udmc_sumo.observation import Agent
 
 SAME_WAY_COS = math.cos(math.radians(45))
@@ -50,6 +58,11 @@ class LaneChangeGapConfig:
     """After a hold, the reference returns to the path over this time [s]."""
     end_margin: float = 3.0
     """While held, the ego's front stops this far before the end of its lane [m]."""
+    replan_after: float = 5.0
+    """Held this long standing (``stuck_speed``), the path is planned again from the ego's
+    lane if that lane enters the next junction towards the route's next road [s]."""
+    stuck_speed: float = 0.5
+    """Slower than this the held ego is standing [m/s]."""
     pull_away_speed: float = 1.0
     """A leader in the target lane faster than the ego by more than this is overtaking it,
     not a queue: the held ego does not stop behind it [m/s]."""
@@ -57,7 +70,7 @@ class LaneChangeGapConfig:
     def __post_init__(self) -> None:
         check_positive(self, ("lookahead_time", "min_lookahead", "safe_decel", "release_time"),
                        ("rear_time_gap", "front_time_gap", "min_gap", "end_margin",
-                        "pull_away_speed"))
+                        "pull_away_speed", "replan_after", "stuck_speed"))
 
 
 @dataclass(frozen=True)
@@ -141,6 +154,7 @@ class LaneChangeGate:
         self.path, self.network, self.config = path, network, config
         self._held: Lane | None = None
         self._released_at: float | None = None
+        self._standing_since: float | None = None
         self._spans = [(a, b, path.lane_at(a), path.lane_at(b)) for a, b in path.lane_change_spans]
 
     def hold(self, t: float, dt: float, n: int, ego: np.ndarray, s0: float,
@@ -156,6 +170,10 @@ class LaneChangeGate:
                              half_length, cfg)
             if not gap.safe:
                 self._held, self._released_at = lane, None
+                if float(ego[3]) >= cfg.stuck_speed:
+                    self._standing_since = None
+                elif self._standing_since is None:
+                    self._standing_since = t
                 # Stop at the lane's end, or behind the leader in the target lane (a queue
                 # there): alongside it the gap would never open.
                 stop = lane.length - cfg.end_margin - half_length
@@ -166,6 +184,7 @@ class LaneChangeGate:
                 # Never behind the ego: a reference that runs backwards is no stop.
                 stop = max(stop, lane.local_coordinates(ego[:2])[0])
                 return Hold(lane=lane, weight=np.zeros(n), stop_s=stop)
+        self._standing_since = None
         if self._held is None:
             return None
         if self._released_at is None:
@@ -175,6 +194,15 @@ class LaneChangeGate:
             self._held = self._released_at = None
             return None
         return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
+
+    def stuck_on(self, t: float) -> Lane | None:
+        """The lane the ego has stood held on for ``replan_after`` seconds by time ``t``
+        (``None``: not so). Asked once per hold: after it the hold goes on as before."""
+        since = self._standing_since
+        if self._held is None or since is None or t - since < self.config.replan_after:
+            return None
+        self._standing_since = math.inf
+        return self._held
 
     def _pending(self, ego: np.ndarray, s0: float) -> tuple[Lane, Lane] | None:
         """The lanes of origin and target of a lane change ahead that the ego has not made
@@ -216,3 +244,23 @@ def held_reference(ref: np.ndarray, hold: Hold, d_max: float) -> tuple[np.ndarra
     room = np.maximum(min(hold.stop_s, lane.length) - s_lane, 0.0)
     out[:, 3] = np.where(held, np.minimum(ref[:, 3], np.sqrt(2.0 * d_max * room)), ref[:, 3])
     return out, weight < 1.0
+
+
+def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray
+                   ) -> ReferencePath | None:
+    """The path along ``route``'s roads from the point ``xy`` on ``lane`` (one of the route's
+    edges), if it enters the next junction from ``lane`` itself: a path that still changes
+    lanes first would need the gap the ego has been waiting for (``None`` then)."""
+    if lane.edge_id not in route.edges:
+        return None
+    s = float(np.clip(lane.local_coordinates(xy)[0], 0.0, lane.length))
+    rest = replace(route, edges=route.edges[route.edges.index(lane.edge_id):],
+                   start_lane=lane, start_s=s)
+    try:
+        path = ReferencePath(graph.astar_route(rest, leave_route=False))
+    except ValueError:
+        return None
+    entry = path.junction_spans[0][0] if path.junction_spans else path.length
+    if any(a < entry for a, _ in path.lane_change_spans):
+        return None
+    return path
