@@ -12,6 +12,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGapConfig,
     LaneChangeGate,
     gap_is_safe,
+    held_lines,
     held_reference,
     path_from_lane,
     target_gap,
@@ -199,6 +200,36 @@ def test_at_a_lane_end_that_leads_on_the_path_is_planned_from_the_ego() -> None:
     # 100 m before the end the change can still be made: no new path.
     assert path_from_lane(graph, route, lane, np.array(lane.position(lane.length - 100.0))) \
         is None
+
+
+def test_while_held_the_line_toward_the_target_lane_is_a_wall(ml_acc) -> None:
+    # Town03 seed-2000 route 24: held beside a car in the target lane, the ego was pushed
+    # round a leader braking ahead (F_VE), over the broken line into that car.
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    ego = ego_at(network, 30.0, 5.0)
+    s0 = path.local_coordinates(ego[:2])[0]
+    hold = gate.hold(0.0, 0.05, 10, ego, s0, [car(network, "-1_1", 2.0, 15.0)], HALF_LENGTH)
+    assert hold is not None and hold.toward == "left"  # -1_1 is left of -1_0
+    s_steps = s0 + 0.25 * np.arange(1, 11) * 5.0
+    ref = np.column_stack([path.position(s_steps), path.heading_at(s_steps), np.full(10, 5.0)])
+    held, _ = held_reference(ref, hold, d_max=3.0)
+    source = network.lane("-1_0")
+    free_offset, free_kind = lines_around(network, source, held[:, :2], held[:, 2], slots=4)
+    weight = np.r_[np.zeros(8), 0.5, 0.5]  # the last two rows already on their way back
+    offset, kind = held_lines(network, hold, held, weight, ego[:2], 0.9, slots=4)
+    left = [int(np.argmin(np.where(row > 0, row, np.inf))) for row in free_offset]
+    assert all(free_kind[i, j] == 1 for i, j in enumerate(left))  # a broken line
+    assert [int(kind[i, j]) for i, j in enumerate(left)] == [2] * 8 + [1, 1]
+    assert offset == pytest.approx(free_offset)  # the ego is inside its lane
+    right = [int(np.argmax(np.where(row < 0, row, -np.inf))) for row in free_offset]
+    assert [int(kind[i, j]) for i, j in enumerate(right)] == \
+        [int(free_kind[i, j]) for i, j in enumerate(right)]  # the other side as it was
+    # The body over the line already: the wall stands 0.3 m beyond it, no push back across.
+    over = np.array([*source.position(30.0, 1.2), ego[2], 5.0, 0.0, 0.0])
+    offset, kind = held_lines(network, hold, held, weight, over[:2], 0.9, slots=4)
+    assert offset[0, left[0]] == pytest.approx(1.2 + 0.9 + 0.3, abs=0.02)
+    assert kind[0, left[0]] == 2
 
 
 def test_once_across_the_ego_finishes_the_change(ml_acc) -> None:

@@ -38,6 +38,7 @@ from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
+    held_lines,
     held_reference,
     path_from_lane,
 )
@@ -56,7 +57,7 @@ from udmc_sumo.control.stops import (
 )
 from udmc_sumo.driver import Command, DriverContext, EgoMode, SolverStats
 from udmc_sumo.maps.lane_graph import LaneGraph
-from udmc_sumo.maps.lane_lines import LaneLineConfig, lines_around
+from udmc_sumo.maps.lane_lines import LaneLineConfig
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Observation
 from udmc_sumo.prediction import PREDICTOR_NAMES
@@ -352,9 +353,9 @@ class UDMCDriver:
                 values["ref"], off_path = held_reference(values["ref"], hold,
                                                          cfg.speed_profile.d_max)
                 line_offset, kind = line_offset.copy(), kind.copy()
-                ref = values["ref"][off_path]
-                line_offset[off_path], kind[off_path] = lines_around(
-                    self.context.network, hold.lane, ref[:, :2], ref[:, 2],
+                line_offset[off_path], kind[off_path] = held_lines(
+                    self.context.network, hold, values["ref"][off_path],
+                    hold.weight[:n][off_path], ego[:2], 0.5 * self.context.vehicle.width,
                     ocp.config.line_slots)
                 on_path = ~off_path
         lead = leader_index(self.path, agents.vehicles, pose.s, cfg.leader_range)

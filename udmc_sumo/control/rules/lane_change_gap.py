@@ -31,6 +31,7 @@ import numpy as np
 from udmc_sumo.checks import check_positive
 from udmc_sumo.maps.lane import Lane
 from udmc_sumo.maps.lane_graph import LaneGraph
+from udmc_sumo.maps.lane_lines import LineKind, lines_around
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.maps.routing import Route
@@ -82,6 +83,9 @@ class Hold:
     lane: Lane
     weight: np.ndarray
     stop_s: float = math.inf
+    toward: str | None = None
+    """The side (``left``/``right``) of the target lane that has no gap (``None``: none, or
+    released): that line is a wall while held (``held_lines``)."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +143,10 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
     return Gap(safe=safe, leader_rear=leader_rear)
 
 
+def _is(a: Lane | None, b: Lane) -> bool:
+    return a is not None and a.id == b.id
+
+
 def _braking(v_fast: float, v_slow: float, decel: float) -> float:
     """Distance for ``v_fast`` to slow to ``v_slow`` at ``decel`` (0 if already slower) [m]."""
     dv = max(v_fast - v_slow, 0.0)
@@ -183,7 +191,9 @@ class LaneChangeGate:
                                - half_length)
                 # Never behind the ego: a reference that runs backwards is no stop.
                 stop = max(stop, lane.local_coordinates(ego[:2])[0])
-                return Hold(lane=lane, weight=np.zeros(n), stop_s=stop)
+                toward = ("left" if _is(self.network.left_of(lane), target) else
+                          "right" if _is(self.network.right_of(lane), target) else None)
+                return Hold(lane=lane, weight=np.zeros(n), stop_s=stop, toward=toward)
         self._standing_since = None
         if self._held is None:
             return None
@@ -264,3 +274,32 @@ def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray
     if any(a < entry for a, _ in path.lane_change_spans):
         return None
     return path
+
+
+WALL_MARGIN = 0.3
+"""A held ego's body already over its line keeps this much room to the wall [m]."""
+
+
+def held_lines(network: RoadNetwork, hold: Hold, ref: np.ndarray, weight: np.ndarray,
+               ego_xy: np.ndarray, ego_half_width: float, slots: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(offset, kind) of the lines around reference rows ``ref`` held on ``hold.lane``
+    (``maps.lane_lines.lines_around``), rows held fully (``weight`` 0) with the lane's line
+    toward the gapless target lane made non-crossable: no gap means no crossing. Over the
+    0.5 s horizon F_VE of a leader braking to a stop ahead pushed the held ego round it, over
+    the broken line and into the car beside it in the target lane (Town03 seed-2000 route 24).
+    Where the ego's body is over the line already, the wall stands ``WALL_MARGIN`` beyond it:
+    no push back across at full lock (``line_relief``'s lesson), no further either."""
+    offset, kind = lines_around(network, hold.lane, ref[:, :2], ref[:, 2], slots)
+    if hold.toward is None:
+        return offset, kind
+    sign = 1.0 if hold.toward == "left" else -1.0
+    edge = float(hold.lane.local_coordinates(ego_xy)[1]) + sign * (ego_half_width + WALL_MARGIN)
+    for i in np.flatnonzero(weight <= 0.0):
+        side = (kind[i] > 0) & (sign * offset[i] > 0.0)
+        if not side.any():
+            continue
+        j = int(np.flatnonzero(side)[np.argmin(sign * offset[i][side])])  # the lane's own
+        offset[i, j] = sign * max(sign * offset[i, j], sign * edge)
+        kind[i, j] = int(LineKind.NON_CROSSABLE)
+    return offset, kind
