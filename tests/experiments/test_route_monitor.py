@@ -62,6 +62,26 @@ def test_a_centre_on_a_route_lane_is_on_the_route_whatever_lane_sumo_names(sig_r
     assert mon.on_route == [True, True, False]
 
 
+def test_off_every_lane_inside_a_junction_is_on_the_route(sig_route) -> None:
+    # As leaderboard 1.0 has it, a junction's lanes are not judged: a swerve through the
+    # junction's area off its lanes (Town03 seed-1500 route 6, 2.4 m off :604_7_0, SUMO
+    # naming no lane) is not driving off the route. Off the area it is.
+    net, route = sig_route
+    mon = RouteMonitor(net, route)
+    jid, poly = max(net.junction_areas.items(), key=lambda kv: np.ptp(kv[1], axis=0).prod())
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 40), np.linspace(lo[1], hi[1], 40)),
+                    axis=-1).reshape(-1, 2)
+    inside = [p for p in grid if net.junction_at(p) == jid]
+    far = max(inside, key=lambda p: mon._centrelines.query(p)[0])
+    assert mon._centrelines.query(far)[0] > 2.5  # off every route lane
+    mon(_obs(0.0, tuple(far), route.length_m, None))
+    outside = (hi[0] + 20.0, hi[1] + 20.0)
+    assert net.junction_at(outside) is None
+    mon(_obs(0.05, outside, route.length_m, None))
+    assert mon.on_route == [True, False]
+
+
 def test_monitor_ends_on_deviation_and_records_where_the_ego_drove(sig_route) -> None:
     net, route = sig_route
     mon = RouteMonitor(net, route, EndConditions(max_deviation_m=10.0))

@@ -15,7 +15,8 @@ lane it names for a car moved by position is often another turn's). That test fi
 position; SUMO's lane for the moved ego is not always it: on the seam where a lane meets a
 junction it may name no lane, or a lane of the opposite road 4 m away, for a step. So a centre
 within half a lane's width of a route lane's centreline is on the route whatever SUMO names.
-Off every lane (the centre on no lane SUMO knows, and on no route lane) is off the route too.
+Off every lane (the centre on no lane SUMO knows, on no route lane and in no junction's area)
+is off the route too.
 A wrong turn is judged where it leads: on a road of no route edge, or 30 m from the route
 (``RouteEndChecker``'s deviation).
 """
@@ -100,7 +101,9 @@ class RouteMonitor:
         self.xy.append((x, y))
         self.on_route.append(deviation <= self._half_widths[nearest]
                              or (obs.lane is not None and (obs.lane.in_junction
-                                                           or obs.lane.edge_id in self.edges)))
+                                                           or obs.lane.edge_id in self.edges))
+                             or (obs.lane is None
+                                 and self.network.junction_at((x, y)) is not None))
         self.deviation_m.append(deviation)
         reason = self.checker.check(obs.time, progress, deviation)
         if reason is None:
