@@ -10,6 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from udmc_testing import carla_town, carla_town_missing
 
 from udmc_sumo.driver import Command, SolverStats
 from udmc_sumo.experiments.episode import load_network, plan_route
@@ -264,6 +265,29 @@ def test_leaving_over_the_road_edge(ml_acc) -> None:
     edge = s["events"][0]
     # the right wheels reach y = -7 first: centre at -7 + 0.925
     assert edge["side"] == "right" and set(edge["points"]) >= {"front_right", "rear_right"}
+
+
+@pytest.mark.skipif(carla_town("Town04") is None, reason=str(carla_town_missing("Town04")))
+def test_a_centre_on_the_sliver_between_two_lanes_is_on_the_road() -> None:
+    # Town04 seed-2500 route 16: changing lanes on a curve of road 35, the centre was 1.2 mm
+    # beyond the side of both lanes (their polylines do not share the side exactly), and that
+    # one step counted as a collision with the layout. A metre off the road still counts.
+    from udmc_sumo.experiments.route_trials import load_town
+
+    net = load_town(carla_town("Town04"))
+    seam = (263.693183, 386.475078)
+    assert not any(m.inside for m in net.locate(seam, vclass=None, max_dist=4.0))
+    lane = net.lane("35_3")
+    s, _ = lane.local_coordinates(seam)
+    route = net.route(lane.position(s - 30.0), lane.position(s + 30.0))
+    outer = min((ln for ln in net.edge_lanes("35") if ln.is_vehicle_lane),
+                key=lambda ln: ln.index)  # the rightmost: beyond it the road's edge
+    off = outer.position(outer.local_coordinates(seam)[0], -(0.5 * outer.width + 1.0))
+    assert net.junction_at(off) is None
+    assert not any(m.lane.is_vehicle_lane for m in net.locate(off, vclass=None, max_dist=1.0))
+    m = _drive(net, route, [(*seam, 2.95, 8.3), (*off, 2.95, 8.3)])
+    offs = [e for e in m.summary()["events"] if e["kind"] == "off_road"]
+    assert len(offs) == 1 and offs[0]["t"] == pytest.approx(DT), offs
 
 
 def test_crossing_to_the_opposing_side(ml_acc) -> None:

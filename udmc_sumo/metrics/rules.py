@@ -43,7 +43,7 @@ import numpy as np
 
 from udmc_sumo.facts import StepFacts
 from udmc_sumo.maps.connections import StopLine
-from udmc_sumo.maps.lane import Lane, LaneMatch, Marking
+from udmc_sumo.maps.lane import SEAM_TOLERANCE, Lane, LaneMatch, Marking
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.routing import Route
 from udmc_sumo.metrics.config import MetricsConfig
@@ -142,7 +142,8 @@ class RuleMonitor:
         self._update_home(centre, same)
 
         # off the drivable area / against the traffic
-        off_road = not matches and self.network.junction_at(centre) is None
+        off_road = (not matches and self.network.junction_at(centre) is None
+                    and not self._on_a_seam(centre))
         opposite = [m for m, e in zip(matches, errors, strict=True) if not m.lane.is_internal
                     and math.cos(e) < self._wrong_way_cos]
         wrong_way = bool(opposite) and not same
@@ -220,6 +221,14 @@ class RuleMonitor:
         if not straddling:
             self._came_from = None
         return out
+
+    def _on_a_seam(self, p: np.ndarray) -> bool:
+        """Is the point on the sliver between two neighbouring lanes? Their polylines do not
+        share their sides exactly: on a curve of Town04's road 35 a centre changing lanes was
+        1.2 mm beyond the side of both lanes, and counted a collision with the layout."""
+        return any(m.lane.is_vehicle_lane and abs(m.r) <= 0.5 * m.lane.width + SEAM_TOLERANCE
+                   and -SEAM_TOLERANCE <= m.s <= m.lane.length + SEAM_TOLERANCE
+                   for m in self.network.locate(p, vclass=None, max_dist=_LANE_SEARCH))
 
     def _on_road_anyway(self, p: np.ndarray, yaw: float, marking: Marking) -> bool:
         """Is a point beyond a boundary still on a same-direction road (or in a junction)?"""
