@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -84,6 +85,25 @@ def test_a_car_standing_in_the_lane_is_left_to_the_ttc_field_where_it_may_be_pas
     # The OCP may pass it in the next lane: a stop line would forbid that.
     assert line(path, car(path, 30.0, 0.0, 0.0, 0.0)) is None
     assert line(path, car(path, 30.0, 0.0, 90.0, 0.0)) is not None  # across the lane
+
+
+def test_a_car_crossing_slowly_inside_the_junction_gets_a_line(path) -> None:
+    # Town10HD seed-2500 route 29: a car at 2 m/s crossed the ego's way inside junction 719;
+    # over the 0.5 s horizon F_VE felt it about 5 m off, and the ego touched it at 5.7 m/s.
+    entry = next(a for a, _, _ in path.junction_spans)
+
+    def at(right: float, angle: float, speed: float, lane: str = ":j_0_0") -> Agent:
+        return dataclasses.replace(car(path, 72.0, right, angle, speed), lane_id=lane)
+
+    def stop(a: Agent) -> float | None:
+        return standing_vehicle_line(path, [a], 45.0, EGO_HALF_WIDTH, EGO_HALF_LENGTH, CONFIG)
+
+    coming = at(4.0, 90.0, 2.0)  # 4 m right of the path, heading across it at 2 m/s
+    assert stop(coming) == pytest.approx(entry, abs=1e-9)  # waited for before the junction
+    assert stop(at(4.0, -90.0, 2.0)) is None  # going away from the path
+    assert stop(at(4.0, 90.0, 4.0)) is None  # faster: a crossing foe, for the right of way
+    assert stop(at(0.0, 0.0, 2.0)) is None  # going the ego's way: a leader
+    assert stop(at(4.0, 90.0, 2.0, lane="-4#1_0")) is None  # not inside a junction
 
 
 def test_a_car_standing_in_the_lane_gets_a_line_in_a_junction_or_in_a_queue(path) -> None:

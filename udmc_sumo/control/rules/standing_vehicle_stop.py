@@ -15,7 +15,12 @@ the 0.5 s horizon sees 0.2 m of the road, the fields' pull there is smaller than
 cost's, and the gap closes by centimetres a second until contact (Town10HD, a car stuck in the
 junction ahead; a queue at a red light on a two-lane road). So that car gets the line too when
 it stands in a junction (no lane changes there), on a lane with no neighbour the ego may change
-to, or in the queue before a red light ahead (the ego stops behind a queue, not in it).
+to, or in the queue before a light ahead (the ego stops behind a queue, not in it).
+
+A car crossing the ego's way slowly inside a junction, starting up or creeping through, is as
+much in its way for the next seconds: over the 0.5 s horizon F_VE felt one at 2 m/s about 5 m
+off, too late (Town10HD seed-2500 route 29). It gets the line before its body swept along its
+velocity over ``crossing_time``.
 """
 
 from __future__ import annotations
@@ -54,10 +59,15 @@ class StandingVehicleStopConfig:
     still stop there [m]."""
     brake_decel: float = 4.0
     """Deceleration for that late stop [m/s^2]."""
+    crossing_max_speed: float = 3.0
+    """A vehicle slower than this crossing the ego's way inside a junction (heading more than
+    45 deg off the path's) counts too, its body swept along its velocity [m/s]."""
+    crossing_time: float = 2.0
+    """... over this time [s]."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("max_speed", "gap", "lookahead", "min_gap", "brake_decel"),
-                       ("clearance",))
+                       ("clearance", "crossing_max_speed", "crossing_time"))
         if self.min_gap > self.gap:
             raise ValueError("min_gap must be at most gap")
 
@@ -69,6 +79,18 @@ def outline(vehicle: Agent) -> np.ndarray:
     u = _OUTLINE[:, 0] * vehicle.length
     v = _OUTLINE[:, 1] * vehicle.width
     return np.stack([x + c * u - s * v, y + s * u + c * v], axis=1)
+
+
+_CROSSING_COS = math.cos(math.radians(45.0))
+"""A vehicle heading more than 45 deg off the path's heading crosses it."""
+
+
+def _swept_outline(vehicle: Agent, config: StandingVehicleStopConfig) -> np.ndarray:
+    """The vehicle's outline points where its velocity takes them over ``crossing_time``."""
+    pts = outline(vehicle)
+    shifts = np.linspace(0.0, config.crossing_time, 5)[:, None] * np.asarray(
+        vehicle.velocity[:2], dtype=float)
+    return (pts[None, :, :] + shifts[:, None, :]).reshape(-1, 2)
 
 
 def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: float,
@@ -88,18 +110,26 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
     best: float | None = None
     here = path.position(s0)
     for a in vehicles:
-        if a.speed >= config.max_speed:
+        crossing = (config.max_speed <= a.speed < config.crossing_max_speed
+                    and a.lane_id.startswith(":"))
+        if a.speed >= config.max_speed and not crossing:
             continue
         reach = 0.5 * math.hypot(a.length, a.width)  # from its centre to a corner
+        if crossing:
+            reach += a.speed * config.crossing_time
         if math.dist(a.pose[:2], here) > half_length + config.lookahead + reach:
             continue  # cheap: in a jam most standing cars are far off the path ahead
         sc, dc = path.local_coordinates(a.pose[:2], s_hint=s0, window=config.lookahead)
         if abs(dc) > corridor + reach and math.dist(a.pose[:2], path.position(sc)) \
                 > corridor + reach:
             continue
-        if _leader_like(path, a, sc, dc) and _passable(path, network, s0, sc, queue_end_s):
+        if crossing and math.cos(float(a.pose[2]) - float(path.heading_at(sc))) \
+                >= _CROSSING_COS:
+            continue  # going the ego's way: a leader, for F_TTC and F_VE
+        if not crossing and _leader_like(path, a, sc, dc) \
+                and _passable(path, network, s0, sc, queue_end_s):
             continue
-        for xy in outline(a):
+        for xy in _swept_outline(a, config) if crossing else outline(a):
             sp, _ = path.local_coordinates(xy, s_hint=s0, window=config.lookahead)
             if not front < sp <= front + config.lookahead or (best is not None and sp >= best):
                 continue
