@@ -215,8 +215,10 @@ class UDMCDriver:
             # At green the queue starts up one car after another, its head first: the ego
             # waits its turn (Town10HD: passing a queue's last car a second after green, the
             # ego reached the junction in the lane beside its turn and cut across a car).
-            queue_end = None if not rules.red_light_stop else \
-                queue_light_line(obs.lights, self.path, s0)
+            # The light to stop for is that first light: its line is found already.
+            queue_end = None if not rules.red_light_stop else (
+                light.line_s if light is not None
+                else queue_light_line(obs.lights, self.path, s0))
             line_s = standing_vehicle_line(self.path, obs.vehicles(), s0,
                                            0.5 * self.context.vehicle.width, front,
                                            rules.standing_vehicle_stop, v0=v0,
