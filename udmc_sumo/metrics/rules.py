@@ -88,6 +88,15 @@ def _union_points(old: Detail, new: Detail) -> Detail:
     return merged
 
 
+def _on_a_seam(m: LaneMatch) -> bool:
+    """Is the matched point on the sliver beside the lane, within ``SEAM_TOLERANCE`` of its
+    side? Neighbouring lanes' polylines do not share their sides exactly: on a curve of
+    Town04's road 35 a centre changing lanes was 1.2 mm beyond the side of both lanes, and
+    counted a collision with the layout."""
+    return (abs(m.r) <= 0.5 * m.lane.width + SEAM_TOLERANCE
+            and -SEAM_TOLERANCE <= m.s <= m.lane.length + SEAM_TOLERANCE)
+
+
 class RuleMonitor:
     """Watches one episode's ego for the rule violations described in the module docstring."""
 
@@ -133,8 +142,9 @@ class RuleMonitor:
     def step(self, obs: Observation, facts: StepFacts) -> dict[str, Any]:
         x, y, yaw = (float(v) for v in obs.ego[:3])
         centre = np.array([x, y])
-        matches = [m for m in self.network.locate(centre, vclass=None, max_dist=_LANE_SEARCH)
-                   if m.lane.is_vehicle_lane and m.inside]
+        near = [m for m in self.network.locate(centre, vclass=None, max_dist=_LANE_SEARCH)
+                if m.lane.is_vehicle_lane]
+        matches = [m for m in near if m.inside]
         errors = [_heading_error(m, yaw) for m in matches]  # once per match: a lane lookup each
         same = [m for _, _, m in sorted(
             ((m.distance + 2.0 * e, m.lane.id, m) for m, e in zip(matches, errors, strict=True)
@@ -143,7 +153,7 @@ class RuleMonitor:
 
         # off the drivable area / against the traffic
         off_road = (not matches and self.network.junction_at(centre) is None
-                    and not self._on_a_seam(centre))
+                    and not any(_on_a_seam(m) for m in near))
         opposite = [m for m, e in zip(matches, errors, strict=True) if not m.lane.is_internal
                     and math.cos(e) < self._wrong_way_cos]
         wrong_way = bool(opposite) and not same
@@ -221,14 +231,6 @@ class RuleMonitor:
         if not straddling:
             self._came_from = None
         return out
-
-    def _on_a_seam(self, p: np.ndarray) -> bool:
-        """Is the point on the sliver between two neighbouring lanes? Their polylines do not
-        share their sides exactly: on a curve of Town04's road 35 a centre changing lanes was
-        1.2 mm beyond the side of both lanes, and counted a collision with the layout."""
-        return any(m.lane.is_vehicle_lane and abs(m.r) <= 0.5 * m.lane.width + SEAM_TOLERANCE
-                   and -SEAM_TOLERANCE <= m.s <= m.lane.length + SEAM_TOLERANCE
-                   for m in self.network.locate(p, vclass=None, max_dist=_LANE_SEARCH))
 
     def _on_road_anyway(self, p: np.ndarray, yaw: float, marking: Marking) -> bool:
         """Is a point beyond a boundary still on a same-direction road (or in a junction)?"""
