@@ -14,7 +14,8 @@ import numpy as np
 from udmc_sumo.observation import Agent
 
 SAME_WAY_COS = math.cos(math.radians(45))
-"""A follower heads within 45 deg of the ego's heading (cosine of that angle)."""
+"""A vehicle heading within 45 deg of a direction goes that way (cosine of that angle): a
+follower the ego's, a car in a target lane the lane's; farther off it crosses."""
 
 
 def is_follower(agent: Agent, ego: np.ndarray, half_width: float) -> bool:

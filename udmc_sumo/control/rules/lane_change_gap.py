@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from udmc_sumo.checks import check_positive
+from udmc_sumo.control.rules.followers import SAME_WAY_COS
 from udmc_sumo.maps.lane import Lane
 from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.lane_lines import LineKind, lines_around
@@ -36,9 +37,6 @@ from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.maps.routing import Route
 from udmc_sumo.observation import Agent
-
-SAME_WAY_COS = math.cos(math.radians(45))
-"""A vehicle in the target lane counts when it heads within 45 deg of the lane."""
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ import numpy as np
 
 from udmc_sumo.checks import check_positive
 from udmc_sumo.control.agent_slots import LEADER_LANE_MARGIN, LEADER_SAME_WAY_COS
+from udmc_sumo.control.rules.followers import SAME_WAY_COS
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent
@@ -81,10 +82,6 @@ def outline(vehicle: Agent) -> np.ndarray:
     return np.stack([x + c * u - s * v, y + s * u + c * v], axis=1)
 
 
-_CROSSING_COS = math.cos(math.radians(45.0))
-"""A vehicle heading more than 45 deg off the path's heading crosses it."""
-
-
 def _swept_outline(vehicle: Agent, config: StandingVehicleStopConfig) -> np.ndarray:
     """The vehicle's outline points where its velocity takes them over ``crossing_time``."""
     pts = outline(vehicle)
@@ -124,7 +121,7 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
                 > corridor + reach:
             continue
         if crossing and math.cos(float(a.pose[2]) - float(path.heading_at(sc))) \
-                >= _CROSSING_COS:
+                >= SAME_WAY_COS:
             continue  # going the ego's way: a leader, for F_TTC and F_VE
         if not crossing and _leader_like(path, a, sc, dc) \
                 and _passable(path, network, s0, sc, queue_end_s):
