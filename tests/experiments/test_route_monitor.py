@@ -102,6 +102,27 @@ def test_monitor_reaches_the_goal_at_the_route_end(sig_route) -> None:
     assert mon.progress_m == pytest.approx(route.length_m - 0.5)
 
 
+def test_progress_counts_on_the_route_lanes_and_never_beyond_the_distance_driven(
+        sig_route) -> None:
+    """Into the wrong link of its first junction, SUMO planned the ego's route anew and its
+    distance to the goal fell by 297 m: a run that drove 2 m scored RC 69.5 (Town10HD
+    seed-2500 route 13). Progress counts on the route's lanes only, and never runs ahead of
+    the odometer."""
+    net, route = sig_route
+    mon = RouteMonitor(net, route)
+    lane = route.start_lane
+    start = lane.position(route.start_s)
+    mon(_obs(0.0, start, route.length_m, route.edges[0]))
+    other = next(ln for ln in net.lanes.values()
+                 if ln.is_internal and ln.index == 0 and ln.id not in mon._lane_ids)
+    mon(_obs(0.05, lane.position(route.start_s + 1.0), 20.0, other.edge_id))
+    assert mon.progress_m < 1.0
+    # Back on the route's own lane, SUMO's distance still along a shorter route: capped.
+    mon(_obs(0.1, lane.position(route.start_s + 2.0), 20.0, route.edges[0]))
+    assert mon.progress_m == pytest.approx(2.0 + 5.0, abs=0.1)
+    assert mon.end_reason is None
+
+
 def test_infractions_of_a_run(sig_route) -> None:
     net, route = sig_route
     mon = RouteMonitor(net, route)

@@ -2,11 +2,13 @@
 
 ``RouteMonitor`` is the episode's ``end_check``: fed each step's true Observation, it measures
 the ego's progress along the route (the route's length less SUMO's driving distance to the
-goal), its deviation from the route (distance from the nearest centreline of the route's lanes,
-``routing.route_lanes``: the route as SUMO has it, whatever path the driver plans) and whether
-it is on the route's lanes, and asks ``metrics.leaderboard.RouteEndChecker`` whether the run ends
-(goal, blocked, route deviation, time limit). After the run, ``route_infractions`` turns its
-record and the episode's metric events into the leaderboard's infractions.
+goal, counted only on the route's own lanes and never beyond the distance driven: see
+``progress_m``), its deviation from the route (distance from the nearest centreline of the
+route's lanes, ``routing.route_lanes``: the route as SUMO has it, whatever path the driver
+plans) and whether it is on the route's lanes, and asks ``metrics.leaderboard.RouteEndChecker``
+whether the run ends (goal, blocked, route deviation, time limit). After the run,
+``route_infractions`` turns its record and the episode's metric events into the leaderboard's
+infractions.
 
 On the route's lanes means, as leaderboard 1.0's ``OutsideRouteLanesTest`` has it, on a lane
 of one of the route's roads (any lane of a route edge: a lane change is not off the route), or
@@ -45,6 +47,10 @@ from udmc_sumo.metrics.leaderboard import (
 )
 from udmc_sumo.observation import Observation
 
+PROGRESS_SLACK_M = 5.0
+"""How far the route position may run ahead of the distance driven: SUMO's lane lengths are
+not the geometry's [m]."""
+
 CENTRELINE_STEP_M = 1.0
 """Spacing of the points the deviation from the route is measured to [m]."""
 
@@ -75,7 +81,12 @@ class RouteMonitor:
     def __post_init__(self) -> None:
         self.checker = RouteEndChecker(self.route.length_m, self.conditions)
         self.edges = frozenset(self.route.edges)
-        lanes = [self.network.lanes[i] for i in sorted(route_lanes(self.network, self.route))]
+        self._lane_ids = route_lanes(self.network, self.route)
+        self._counted = self._lane_ids | {self.route.start_lane.id}  # a start in a junction
+        self._progress = 0.0
+        self._odometer = 0.0
+        self._base: float | None = None
+        lanes = [self.network.lanes[i] for i in sorted(self._lane_ids)]
         samples = [ln.positions(np.linspace(0.0, ln.length, max(
             2, math.ceil(ln.length / CENTRELINE_STEP_M) + 1))) for ln in lanes]
         self._centrelines = cKDTree(np.vstack(samples))
@@ -84,8 +95,28 @@ class RouteMonitor:
 
     @property
     def progress_m(self) -> float:
-        """Farthest route position reached [m] (0 before the first step)."""
+        """Farthest route position reached [m] (0 before the first step).
+
+        SUMO's distance to the goal is along SUMO's route of the moment, and on a lane off the
+        route that route is planned anew: into the wrong link of its first junction, the ego
+        was 297 m nearer the goal by SUMO's new route, and a run that drove 2 m scored RC 69.5
+        (Town10HD seed-2500 route 13). So, as the leaderboard counts route points passed in
+        order, the position counts only on the route's own lanes, and never more than the
+        distance driven (``PROGRESS_SLACK_M`` aside) past the first step's."""
         return max(self.checker.best_progress_m, 0.0)
+
+    def _route_position(self, obs: Observation, x: float, y: float) -> float:
+        if self.xy:
+            self._odometer += math.hypot(x - self.xy[-1][0], y - self.xy[-1][1])
+        if (obs.lane is None or obs.lane.lane_id not in self._counted
+                or not math.isfinite(obs.distance_to_goal)):
+            return self._progress
+        sumo = self.route.length_m - obs.distance_to_goal
+        if self._base is None:
+            self._base = sumo
+        self._progress = max(self._progress,
+                             min(sumo, self._base + self._odometer + PROGRESS_SLACK_M))
+        return self._progress
 
     @property
     def time_limit_s(self) -> float:
@@ -95,8 +126,7 @@ class RouteMonitor:
         x, y = float(obs.ego[0]), float(obs.ego[1])
         dist, nearest = self._centrelines.query((x, y))
         deviation = float(dist)
-        progress = self.route.length_m - obs.distance_to_goal \
-            if math.isfinite(obs.distance_to_goal) else 0.0
+        progress = self._route_position(obs, x, y)
         self.t.append(float(obs.time))
         self.xy.append((x, y))
         self.on_route.append(deviation <= self._half_widths[nearest]
