@@ -115,11 +115,11 @@ def test_progress_counts_on_the_route_lanes_and_never_beyond_the_distance_driven
     mon(_obs(0.0, start, route.length_m, route.edges[0]))
     other = next(ln for ln in net.lanes.values()
                  if ln.is_internal and ln.index == 0 and ln.id not in mon._lane_ids)
-    mon(_obs(0.05, lane.position(route.start_s + 1.0), 20.0, other.edge_id))
+    mon(_obs(0.05, lane.position(route.start_s + 1.0), 20.0, other.edge_id))  # SUMO: 20 m to go
     assert mon.progress_m < 1.0
     # Back on the route's own lane, SUMO's distance still along a shorter route: capped.
     mon(_obs(0.1, lane.position(route.start_s + 2.0), 20.0, route.edges[0]))
-    assert mon.progress_m == pytest.approx(2.0 + 5.0, abs=0.1)
+    assert mon.progress_m == pytest.approx(1.1 * 2.0 + 10.0, abs=0.1)
     assert mon.end_reason is None
 
 

@@ -47,9 +47,11 @@ from udmc_sumo.metrics.leaderboard import (
 )
 from udmc_sumo.observation import Observation
 
-PROGRESS_SLACK_M = 5.0
-"""How far the route position may run ahead of the distance driven: SUMO's lane lengths are
-not the geometry's [m]."""
+PROGRESS_PER_M = 1.1
+PROGRESS_SLACK_M = 10.0
+"""The route position may run ahead of the distance driven by this factor and slack [m]:
+SUMO's lane lengths are not the geometry's (up to 3.4 % and 16.5 m more at the goal over 472
+goal runs in four towns)."""
 
 CENTRELINE_STEP_M = 1.0
 """Spacing of the points the deviation from the route is measured to [m]."""
@@ -101,8 +103,8 @@ class RouteMonitor:
         route that route is planned anew: into the wrong link of its first junction, the ego
         was 297 m nearer the goal by SUMO's new route, and a run that drove 2 m scored RC 69.5
         (Town10HD seed-2500 route 13). So, as the leaderboard counts route points passed in
-        order, the position counts only on the route's own lanes, and never more than the
-        distance driven (``PROGRESS_SLACK_M`` aside) past the first step's."""
+        order, the position counts only on the route's own lanes, and never runs more than
+        the distance driven (``PROGRESS_PER_M``, ``PROGRESS_SLACK_M``) past the first step's."""
         return max(self.checker.best_progress_m, 0.0)
 
     def _route_position(self, obs: Observation, x: float, y: float) -> float:
@@ -115,7 +117,8 @@ class RouteMonitor:
         if self._base is None:
             self._base = sumo
         self._progress = max(self._progress,
-                             min(sumo, self._base + self._odometer + PROGRESS_SLACK_M))
+                             min(sumo, self._base + PROGRESS_PER_M * self._odometer
+                                 + PROGRESS_SLACK_M))
         return self._progress
 
     @property
