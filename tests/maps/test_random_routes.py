@@ -96,3 +96,24 @@ def test_every_route_drawn_keeps_to_its_lanes_from_the_start_lane() -> None:
         graph.astar_route(trap.route, leave_route=False)
     for r in draw_routes(net, 30, seed=1234, town="Town04"):
         graph.astar_route(r.route, leave_route=False)  # raises if it must leave the route
+
+
+@pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
+                    reason=str(carla_town_missing("Town10HD")))
+def test_no_route_starts_where_its_first_lane_change_cannot_be_made() -> None:
+    """Town10HD seed-2500 route 13 started 1.4 m before road 20's stop line in the lane beside
+    its right turn's: its path shifted 3.5 m in 3.8 m from rest, which SUMO's driver did by
+    moving sideways on the spot and the ego never could. Such draws are drawn again."""
+    from udmc_sumo.maps.random_routes import short_start_change
+    from udmc_sumo.maps.reference_path import ReferencePath
+
+    net = RoadNetwork.load(convert(carla_town("Town10HD")))
+    graph = LaneGraph.build(net)
+    trap = plan_through(net, "trap", "Town10HD", [
+        SnappedWaypoint(k, xy, h, snap_waypoint(net, xy, h, f"waypoint {k}"))
+        for k, (xy, h) in enumerate((((-23.458, -16.611), 3.1385), ((40.137, -130.574), None)))])
+    path = ReferencePath(graph.astar_route(trap.route, leave_route=False))
+    assert short_start_change(path, graph.config.min_change_length)
+    for r in draw_routes(net, 30, seed=2500, town="Town10HD"):
+        path = ReferencePath(graph.astar_route(r.route, leave_route=False))
+        assert not short_start_change(path, graph.config.min_change_length), r.id

@@ -9,7 +9,10 @@ road is not under-represented against many junction stubs), and a position on it
 driving distance in ``[min_length, max_length]``; else it is drawn again, up to
 ``attempts_per_route`` times the routes asked for. Routes that turn back (a U-turn: SUMO's
 turnaround at a dead end, which netconvert adds at every free road end) are drawn again unless
-``turnarounds`` is set: leaderboard routes never have them. The same network and seed give the
+``turnarounds`` is set: leaderboard routes never have them. Nor are routes kept whose start lane
+does not lead the route's way and leaves no room to change lanes before the first junction
+(a change shorter than ``GraphConfig.min_change_length``, ``short_start_change``): no car
+changes lanes in 3 m from rest at a stop line. The same network and seed give the
 same routes (NumPy's PCG64 generator; lanes taken in id order).
 """
 
@@ -25,6 +28,7 @@ from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.lane import Lane, LaneMatch
 from udmc_sumo.maps.lane_graph import GraphConfig, LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
+from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.maps.route_file import (
     DRIVING_LANE_TYPES,
     END_MARGIN,
@@ -89,8 +93,10 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
             # The driver's lane path must keep to the route's lanes from the start lane on: a
             # start lane whose only way on leaves the route (a lane that exits before the
             # route's next edge) would be judged off route within seconds.
-            graph.astar_route(planned.route, leave_route=False)
+            path = ReferencePath(graph.astar_route(planned.route, leave_route=False))
         except ValueError:
+            continue
+        if short_start_change(path, graph.config.min_change_length):
             continue
         routes.append(planned)
     if len(routes) < n:
@@ -101,6 +107,23 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
     log.info("drew %d routes (seed %d) in %d draws, %.0f to %.0f m", n, seed, draws,
              min(r.length_m for r in routes), max(r.length_m for r in routes))
     return routes
+
+
+SPAN_TOLERANCE = 0.9
+"""A planned change's span between its knots may come out this much shorter than the graph's
+lane-change length (knots are thinned and the spline refitted)."""
+
+
+def short_start_change(path: ReferencePath, min_change: float) -> bool:
+    """Does ``path`` change lanes before its first junction over less than ``min_change``
+    [m]? The lane graph plans such a change only when nothing longer connects the route's
+    lanes: a start 1.4 m before a stop line in the lane beside its turn's (Town10HD, road 20)
+    asked the ego for a 3.5 m shift in 3.8 m from rest. SUMO's driver made it by moving
+    sideways on the spot; a car cannot, and the ego stood held there for the rest of the
+    run."""
+    entry = path.junction_spans[0][0] if path.junction_spans else path.length
+    return any(b - a < SPAN_TOLERANCE * min_change for a, b in path.lane_change_spans
+               if a < entry)
 
 
 def _turns_back(network: RoadNetwork, edges: tuple[str, ...], by_edge: dict[str, Lane]
