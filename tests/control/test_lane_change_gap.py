@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from udmc_testing import DATA, EGO, TOWN03, TOWN03_MISSING, carla_town_missing
+from udmc_testing import DATA, EGO, TOWN03, TOWN03_MISSING, carla_town, carla_town_missing
 
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGapConfig,
@@ -251,3 +251,25 @@ def test_the_ego_lets_a_fast_follower_by_before_it_changes_lanes() -> None:
     s = result.summary
     assert s["collisions"] == 0, s["events"]
     assert s["end_reason"] == "goal"
+
+
+@pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
+                    reason=str(carla_town_missing("Town10HD")))
+def test_a_lane_change_spans_a_lane_section_link_and_its_gap_is_beside_the_ego() -> None:
+    """Town10HD seed-2500 route 20: road 19 is 9 m from junction 189 to the 4 m link onto
+    road 18. Squeezed into road 19, the change into lane 4 shifted 3.5 m in 8 m; the ego
+    stopped mid-change at 38 deg, its front wheel on the opposing line, and stood there 140 s.
+    The change now runs on across the link into road 18 (at least 15 m), and the gate checks
+    the lane beside the ego (19_4), not the one the change ends on."""
+    from udmc_sumo.experiments.route_trials import load_town
+
+    network = load_town(carla_town("Town10HD"))
+    lane = network.lane("19_3")
+    route = network.route(lane.position(1.0), network.lane("18_4").position(8.0))
+    path = ReferencePath.from_route(network, route, graph=LaneGraph.build(network))
+    (a, b), = path.lane_change_spans
+    assert b - a >= 15.0
+    assert path.lane_at(a).id == "19_3" and path.lane_at(b).id == "18_4"
+    gate = LaneChangeGate(path, network, LaneChangeGapConfig())
+    (_, _, source, target), = gate._spans
+    assert (source.id, target.id) == ("19_3", "19_4")

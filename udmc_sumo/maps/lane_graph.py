@@ -24,6 +24,7 @@ import numpy as np
 
 from udmc_sumo.checks import check_choice, check_positive
 from udmc_sumo.maps.lane import ALL_CLASSES, Lane, LaneMatch
+from udmc_sumo.maps.lane_links import continuation
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.routing import ROUTE_LENGTH_WEIGHT, Route, route_lanes
 
@@ -194,6 +195,14 @@ class LaneGraph:
                     continue
                 n_change += cls._add_changes(adj, node_xy, f, c, nb, int(first[j]),
                                              int(count[j]), float(step[j]), kind, cfg)
+                # A change may also end beyond a lane-section link the neighbour goes on
+                # through (``lane_links``), rather than being squeezed into its few metres.
+                on = continuation(network, nb)
+                j2 = None if on is None else index.get(on.lane.id)
+                if j2 is not None:
+                    n_change += cls._add_changes(adj, node_xy, f, c, nb, int(first[j2]),
+                                                 int(count[j2]), float(step[j2]), kind, cfg,
+                                                 beyond=on.offset)
         graph = cls(network, float(spacing), cfg, lanes, first, count, step, node_lane, node_s,
                     node_xy, adj)
         log.debug("lane graph of %s: %d lanes, %d waypoints, %d edges (%d lane changes)",
@@ -203,15 +212,23 @@ class LaneGraph:
     @staticmethod
     def _add_changes(adj: list[list[tuple[int, float, int]]], node_xy: np.ndarray, f: int, c: int,
                      nb: Lane, nb_first: int, nb_count: int, nb_step: float, kind: int,
-                     cfg: GraphConfig) -> int:
-        """Lane-change edges from lane nodes ``f..f+c-1`` to ``nb``; returns how many."""
+                     cfg: GraphConfig, beyond: float | None = None) -> int:
+        """Lane-change edges from lane nodes ``f..f+c-1`` to ``nb`` (with ``beyond``: to the
+        lane of nodes ``nb_first..`` that ``nb`` goes on into, starting ``beyond`` metres after
+        ``nb``'s start, only where ``nb`` itself is too short for ``change_length``); returns
+        how many."""
         xy = node_xy[f:f + c]
         s_nb, _ = nb.local_coordinates_many(xy)
         g_nb = s_nb / nb.length_factor  # geometric position of the node beside us on nb
-        j = np.clip(np.rint((g_nb + cfg.change_length) / nb_step), 0, nb_count - 1).astype(int)
-        ahead = j * nb_step - g_nb
+        start = 0.0 if beyond is None else beyond
+        j = np.clip(np.rint((g_nb + cfg.change_length - start) / nb_step), 0,
+                    nb_count - 1).astype(int)
+        ahead = start + j * nb_step - g_nb
+        ok = ahead >= cfg.min_change_length - 1e-9
+        if beyond is not None:
+            ok &= g_nb + cfg.change_length > nb.geometric_length
         added = 0
-        for k in np.nonzero(ahead >= cfg.min_change_length - 1e-9)[0]:
+        for k in np.nonzero(ok)[0]:
             target = nb_first + int(j[k])
             dist = float(np.hypot(*(node_xy[target] - xy[k])))
             # Shorter than planned (the neighbour ends soon): costlier, so used only if needed.

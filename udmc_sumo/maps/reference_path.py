@@ -110,6 +110,10 @@ class ReferencePath:
             (float(knots[i]), float(knots[i + 1])) for i in range(len(wps) - 1)
             if wps[i + 1].via in ("left", "right"))
         """(s_begin, s_end) of every lane change [m]."""
+        self.lane_change_sides: tuple[str, ...] = tuple(
+            w.via for w in wps[1:] if w.via in ("left", "right"))
+        """``left`` / ``right``: the side of each lane change (a change may end on the lane
+        its target goes on into through a lane-section link, ``maps.lane_links``)."""
         self.junction_spans: tuple[tuple[float, float, int], ...] = self._junctions()
         """(s_entry, s_exit, first knot index) of every run of junction lanes [m]."""
         self._turns: dict[tuple[int, bool, float], int] = {}  # turn of each junction, once

@@ -141,6 +141,15 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
     return Gap(safe=safe, leader_rear=leader_rear)
 
 
+def _target(network: RoadNetwork, source: Lane, end: Lane, side: str) -> Lane:
+    """The lane a change from ``source`` toward ``side`` moves into: the neighbour beside it,
+    where the change ends on the lane that neighbour goes on into (``maps.lane_links``)."""
+    if end.edge_id == source.edge_id:
+        return end
+    beside = network.left_of(source) if side == "left" else network.right_of(source)
+    return beside if beside is not None else end
+
+
 def _is(a: Lane | None, b: Lane) -> bool:
     return a is not None and a.id == b.id
 
@@ -161,7 +170,10 @@ class LaneChangeGate:
         self._held: Lane | None = None
         self._released_at: float | None = None
         self._standing_since: float | None = None
-        self._spans = [(a, b, path.lane_at(a), path.lane_at(b)) for a, b in path.lane_change_spans]
+        self._spans = [(a, b, source, _target(network, source, path.lane_at(b), side))
+                       for (a, b), side in zip(path.lane_change_spans, path.lane_change_sides,
+                                               strict=True)
+                       for source in (path.lane_at(a),)]
 
     def hold(self, t: float, dt: float, n: int, ego: np.ndarray, s0: float,
              vehicles: Iterable[Agent], half_length: float) -> Hold | None:
