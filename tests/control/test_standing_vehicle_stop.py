@@ -11,6 +11,7 @@ from udmc_testing import DATA, EGO, carla_town_missing
 
 from udmc_sumo.control.rules.standing_vehicle_stop import (
     StandingVehicleStopConfig,
+    keep_lane,
     outline,
     standing_vehicle_line,
 )
@@ -167,3 +168,22 @@ def test_the_ego_waits_for_a_car_standing_across_its_way_in_a_junction() -> None
     assert at_junction["clearance_vehicle_m"].min() > 1.0
     assert at_junction["vx"].min() < 0.1  # and it waited
     assert steps["progress_m"].max() > 150.0  # it drove, up to that junction
+
+
+def test_stopping_behind_a_standing_car_the_ego_keeps_its_lane(path) -> None:
+    """Town03 seed-2500 route 24: closing in on a car standing in the junction ahead, its
+    F_VE pushed the ego over the broken line; it stood at the light in the next lane and at
+    green cut back to its path, into the car there. Up to the stop the lane's crossable lines
+    are walls, unless the path itself changes lanes before it."""
+    broken, solid, none = 1, 2, 0
+    kind = np.array([[solid, broken, broken, none]] * 10)
+    kept = keep_lane(kind, path, S0, S0 + 20.0)
+    assert kept.tolist() == [[solid, solid, solid, none]] * 10
+    assert kind[0, 1] == broken  # the caller's rows are not changed
+    network = load_network(load_scenario("ml_acc"))
+    start, heading, goal = EGO["ml_acc"]
+    changing = ReferencePath.from_route(network, network.route(start, goal,
+                                                               start_heading=heading))
+    (a, b), = changing.lane_change_spans[:1]
+    assert keep_lane(kind, changing, a - 5.0, b).tolist() == kind.tolist()
+    assert keep_lane(kind, changing, b + 1.0, b + 20.0).tolist() == kept.tolist()

@@ -45,7 +45,7 @@ from udmc_sumo.control.rules.line_relief import relieve_lines
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
-from udmc_sumo.control.rules.standing_vehicle_stop import standing_vehicle_line
+from udmc_sumo.control.rules.standing_vehicle_stop import keep_lane, standing_vehicle_line
 from udmc_sumo.control.stops import (
     Stop,
     light_to_stop_for,
@@ -119,6 +119,7 @@ class UDMCDriver:
         self._plan_u: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
         self._since_success = 0
+        self._behind: Stop | None = None  # this step's stop behind a standing vehicle
         self._u_prev = np.zeros(2)
         # The applied control is not observed: the commands through the modelled lag.
         self._applied = ActuatorEstimate(cfg.ocp.actuator_lag, context.dt)
@@ -227,6 +228,7 @@ class UDMCDriver:
             if line_s is not None:
                 standing = Stop(virtual_stop_line(self.path, line_s),
                                 red_light_stop_s(line_s, s0, front, cfg.stop_margin))
+        self._behind = standing
         if light is not None and rules.red_light_stop:
             return nearest_stop([standing, Stop(light.tl, red_light_stop_s(
                 light.line_s, s0, front, cfg.stop_margin))])
@@ -278,6 +280,10 @@ class UDMCDriver:
         lines = horizon_lane_lines(self.path, self.context.network, s_steps,
                                    ocp.config.line_slots, _NO_TURN_LOCK if out_of_lane else None)
         line_offset, kind = lines.offset, lines.kind
+        queue = self.config.rules.standing_vehicle_stop
+        if (stop is not None and stop is self._behind and not out_of_lane
+                and queue is not None and queue.keep_lane):
+            kind = keep_lane(kind, self.path, pose.s, float(stop.s))
         on_path = np.ones(n, dtype=bool)
         if self.lane_gate is not None:
             front = 0.5 * self.context.vehicle.length

@@ -21,6 +21,12 @@ A car crossing the ego's way slowly inside a junction, starting up or creeping t
 much in its way for the next seconds: over the 0.5 s horizon F_VE felt one at 2 m/s about 5 m
 off, too late (Town10HD seed-2500 route 29). It gets the line before its body swept along its
 velocity over ``crossing_time``.
+
+Stopping behind such a car, the ego keeps its lane (``keep_lane``): the car's F_VE, rising as
+the ego closes in at walking pace, pushed it sideways over the broken line, and it stood at the
+light in the next lane; at green it cut back across to its path, into the car there (Town03
+seed-2500 route 24). Its lane's crossable lines are non-crossable up to the stop, unless the
+path itself changes lanes before it or the ego is partly out of its lane already.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import numpy as np
 from udmc_sumo.checks import check_positive
 from udmc_sumo.control.agent_slots import LEADER_LANE_MARGIN, LEADER_SAME_WAY_COS
 from udmc_sumo.control.rules.followers import SAME_WAY_COS
+from udmc_sumo.maps.lane_lines import LineKind
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.observation import Agent
@@ -65,12 +72,25 @@ class StandingVehicleStopConfig:
     45 deg off the path's) counts too, its body swept along its velocity [m/s]."""
     crossing_time: float = 2.0
     """... over this time [s]."""
+    keep_lane: bool = True
+    """Stopping behind the vehicle, the ego's lane's crossable lines are non-crossable."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("max_speed", "gap", "lookahead", "min_gap", "brake_decel"),
                        ("clearance", "crossing_max_speed", "crossing_time"))
         if self.min_gap > self.gap:
             raise ValueError("min_gap must be at most gap")
+
+
+def keep_lane(kind: np.ndarray, path: ReferencePath, s0: float, stop_s: float) -> np.ndarray:
+    """Line kinds (``maps.lane_lines.LineKind`` values, one row per horizon step) with the
+    crossable ones non-crossable, unless the path changes lanes between ``s0`` and ``stop_s``
+    (the module's last paragraph)."""
+    if any(b > s0 and a < stop_s for a, b in path.lane_change_spans):
+        return kind
+    out = kind.copy()
+    out[out == int(LineKind.CROSSABLE)] = int(LineKind.NON_CROSSABLE)
+    return out
 
 
 def outline(vehicle: Agent) -> np.ndarray:
