@@ -104,7 +104,7 @@ def test_no_route_starts_where_its_first_lane_change_cannot_be_made() -> None:
     """Town10HD seed-2500 route 13 started 1.4 m before road 20's stop line in the lane beside
     its right turn's: its path shifted 3.5 m in 3.8 m from rest, which SUMO's driver did by
     moving sideways on the spot and the ego never could. Such draws are drawn again."""
-    from udmc_sumo.maps.random_routes import short_start_change
+    from udmc_sumo.maps.random_routes import cramped_start
     from udmc_sumo.maps.reference_path import ReferencePath
 
     net = RoadNetwork.load(convert(carla_town("Town10HD")))
@@ -113,7 +113,24 @@ def test_no_route_starts_where_its_first_lane_change_cannot_be_made() -> None:
         SnappedWaypoint(k, xy, h, snap_waypoint(net, xy, h, f"waypoint {k}"))
         for k, (xy, h) in enumerate((((-23.458, -16.611), 3.1385), ((40.137, -130.574), None)))])
     path = ReferencePath(graph.astar_route(trap.route, leave_route=False))
-    assert short_start_change(path, graph.config.min_change_length)
+    assert cramped_start(path)
     for r in draw_routes(net, 30, seed=2500, town="Town10HD"):
         path = ReferencePath(graph.astar_route(r.route, leave_route=False))
-        assert not short_start_change(path, graph.config.min_change_length), r.id
+        assert not cramped_start(path), r.id
+
+
+@pytest.mark.skipif(carla_town_missing("Town04") is not None,
+                    reason=str(carla_town_missing("Town04")))
+def test_no_route_starts_with_more_lane_changes_than_room_before_its_junction() -> None:
+    """Town04 seed-1500 route 2 started on road 40's lane 4 with three changes to lane 1 in the
+    35 m before junction 1176: held by the traffic, the ego crossed the lanes in the junction
+    and hit a car."""
+    from udmc_sumo.maps.random_routes import cramped_start
+    from udmc_sumo.maps.reference_path import ReferencePath
+
+    net = RoadNetwork.load(convert(carla_town("Town04")))
+    trap = plan_through(net, "trap", "Town04", [
+        SnappedWaypoint(k, xy, h, snap_waypoint(net, xy, h, f"waypoint {k}"))
+        for k, (xy, h) in enumerate((((-154.008, -26.741), -0.0013), ((4.958, -4.861), None)))])
+    path = ReferencePath(LaneGraph.build(net).astar_route(trap.route, leave_route=False))
+    assert len(path.lane_change_spans) >= 3 and cramped_start(path)

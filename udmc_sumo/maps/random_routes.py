@@ -10,9 +10,9 @@ driving distance in ``[min_length, max_length]``; else it is drawn again, up to
 ``attempts_per_route`` times the routes asked for. Routes that turn back (a U-turn: SUMO's
 turnaround at a dead end, which netconvert adds at every free road end) are drawn again unless
 ``turnarounds`` is set: leaderboard routes never have them. Nor are routes kept whose start lane
-does not lead the route's way and leaves no room to change lanes before the first junction
-(a change shorter than ``GraphConfig.min_change_length``, ``short_start_change``): no car
-changes lanes in 3 m from rest at a stop line. The same network and seed give the
+does not lead the route's way and leaves too little room to change lanes before the first
+junction (less than ``START_CHANGE_ROOM`` per change, ``cramped_start``): no car changes lanes
+in 3 m from rest at a stop line. The same network and seed give the
 same routes (NumPy's PCG64 generator; lanes taken in id order).
 """
 
@@ -96,7 +96,7 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
             path = ReferencePath(graph.astar_route(planned.route, leave_route=False))
         except ValueError:
             continue
-        if short_start_change(path, graph.config.min_change_length):
+        if cramped_start(path):
             continue
         routes.append(planned)
     if len(routes) < n:
@@ -109,21 +109,21 @@ def draw_routes(network: RoadNetwork, n: int, seed: int, min_length: float = 200
     return routes
 
 
-SPAN_TOLERANCE = 0.9
-"""A planned change's span between its knots may come out this much shorter than the graph's
-lane-change length (knots are thinned and the spline refitted)."""
+START_CHANGE_ROOM = 20.0
+"""Road before the first junction a route's start needs per lane change its path makes there
+[m]: a change in traffic takes 3 to 4 s, 15 to 20 m at the 5 m/s of a car setting off."""
 
 
-def short_start_change(path: ReferencePath, min_change: float) -> bool:
-    """Does ``path`` change lanes before its first junction over less than ``min_change``
-    [m]? The lane graph plans such a change only when nothing longer connects the route's
-    lanes: a start 1.4 m before a stop line in the lane beside its turn's (Town10HD, road 20)
-    asked the ego for a 3.5 m shift in 3.8 m from rest. SUMO's driver made it by moving
-    sideways on the spot; a car cannot, and the ego stood held there for the rest of the
-    run."""
+def cramped_start(path: ReferencePath, room: float = START_CHANGE_ROOM) -> bool:
+    """Does ``path`` make more lane changes before its first junction than fit ``room`` [m]
+    each? The lane graph squeezes them in where nothing else connects the route's lanes: a
+    start 1.4 m before a stop line in the lane beside its turn's (Town10HD, road 20) asked for
+    a 3.5 m shift in 3.8 m from rest, one on Town04 road 40 for three changes in 35 m. SUMO's
+    driver makes them by moving sideways on the spot; a car cannot, and the ego stood held
+    there or crossed the lanes in the junction."""
     entry = path.junction_spans[0][0] if path.junction_spans else path.length
-    return any(b - a < SPAN_TOLERANCE * min_change for a, b in path.lane_change_spans
-               if a < entry)
+    changes = sum(1 for a, _ in path.lane_change_spans if a < entry)
+    return changes > 0 and entry < changes * room
 
 
 def _turns_back(network: RoadNetwork, edges: tuple[str, ...], by_edge: dict[str, Lane]
