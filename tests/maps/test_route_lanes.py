@@ -15,6 +15,7 @@ from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 from udmc_sumo.maps.random_routes import SnappedWaypoint
+from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.maps.route_file import plan_through, snap_waypoint
 from udmc_sumo.maps.routing import route_lanes
 
@@ -51,7 +52,9 @@ def test_a_start_in_a_turn_lane_crosses_its_line_to_go_straight(
 def test_a_turn_reached_over_short_edges_changes_lanes_on_them(
         tmp_path_factory, caplog: pytest.LogCaptureFixture) -> None:
     """Town10HD: a right turn two junctions after a start in the left lane, with 9 m and 3 m
-    edges between, too short for a 10 m lane change (a random benchmark route)."""
+    edges between, too short for a 10 m lane change (a random benchmark route). The edges are
+    joined by lane-section links, which a change may span (``maps.lane_links``): no relaxed
+    planning is needed, and every change is 10 m at least."""
     town = carla_town("Town10HD")
     if town is None:
         pytest.skip(carla_town_missing("Town10HD"))
@@ -61,7 +64,9 @@ def test_a_turn_reached_over_short_edges_changes_lanes_on_them(
     route = _route(net, [(float(x), float(y), float(h)) for x, y, h in pts])
     with caplog.at_level(logging.INFO):
         path = LaneGraph.build(net).astar_route(route)
-    assert "planned with lane changes of 2 m or more" in caplog.text
+    assert "planned with lane changes" not in caplog.text
+    spans = ReferencePath(path).lane_change_spans
+    assert spans and all(b - a >= 9.0 for a, b in spans), spans
     lanes = _lanes(path)
     assert set(lanes) <= route_lanes(net, route), lanes
     assert lanes[-1] == route.goal_lane.id

@@ -100,6 +100,9 @@ SHORTEST_CHANGE = 2.0
 BRISK_CHANGE = 10.0
 """Planned length of each lane change [m] of such a route: several changes in a row before a
 split (three lanes over in 50 m) fit only when each is brisk."""
+EASED_CHANGE = 20.0
+"""... tried first: three changes in 93 m planned 10 m each put the path 23 deg off its road
+at 8 m/s, and the ego swung from lane to lane (Town04 seed-1500 route 28)."""
 
 _FOLLOW, _LEFT, _RIGHT = 0, 1, 2
 _VIA = {_FOLLOW: "lane", _LEFT: "left", _RIGHT: "right"}
@@ -297,7 +300,8 @@ class LaneGraph:
         When the route's lanes do not connect with lane changes of at least
         ``min_change_length`` (a turn whose lane is reached only over short edges, as at a
         junction right after another; several lanes to cross before a split), each change is
-        planned ``BRISK_CHANGE`` long and may be as short as ``SHORTEST_CHANGE``; when
+        planned ``EASED_CHANGE`` long, else ``BRISK_CHANGE``, and may be as short as
+        ``SHORTEST_CHANGE``; when
         they connect only across a line that forbids the change (a start in a turn lane whose
         turn the route does not take), the path crosses it (with a warning). A change on the
         route beats a path that leaves it, which SUMO's route and the benchmark's judge would
@@ -312,10 +316,13 @@ class LaneGraph:
         except ValueError as exc:
             first = exc
         short = min(self.config.min_change_length, SHORTEST_CHANGE)
+        eased = min(self.config.change_length, EASED_CHANGE)
         brisk = min(self.config.change_length, BRISK_CHANGE)
-        for markings, how in ((True, f"with lane changes of {short:g} m or more"),
-                              (False, "across a line that forbids the lane change")):
-            relaxed = replace(self.config, change_length=brisk, min_change_length=short,
+        for markings, length, how in (
+                (True, eased, f"with lane changes of {short:g} m or more, {eased:g} m planned"),
+                (True, brisk, f"with lane changes of {short:g} m or more, {brisk:g} m planned"),
+                (False, brisk, "across a line that forbids the lane change")):
+            relaxed = replace(self.config, change_length=length, min_change_length=short,
                               obey_markings=markings)
             if relaxed == self.config:
                 continue
