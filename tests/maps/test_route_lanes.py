@@ -89,3 +89,23 @@ def test_three_lanes_over_before_a_split_fit_in_56_m(tmp_path_factory,
     assert set(lanes) <= route_lanes(net, route), lanes
     assert sum(w.via in ("left", "right") for w in path) == 3
     assert "planning on all lanes" not in caplog.text
+
+
+def test_three_lanes_over_in_93_m_are_planned_20_m_each(tmp_path_factory,
+                                                        caplog: pytest.LogCaptureFixture) -> None:
+    """Town04 seed-1500 route 28: from road -35's lane 4 to lane 1, 93 m before junction 850.
+    Planned 10 m each, the changes put the path 23 deg off its road at 8 m/s and the ego swung
+    from lane to lane into a U-turn link; 20 m changes fit and are planned first."""
+    town = carla_town("Town04")
+    if town is None:
+        pytest.skip(carla_town_missing("Town04"))
+    net = RoadNetwork.load(convert(town, tmp_path_factory.mktemp("town04")))
+    pts = [carla_to_map(387.457, -272.562, 74.3, net.net_offset),
+           carla_to_map(73.184, -249.07, -64.737, net.net_offset)]
+    route = _route(net, [(float(x), float(y), float(h)) for x, y, h in pts])
+    with caplog.at_level(logging.INFO):
+        path = ReferencePath(LaneGraph.build(net).astar_route(route))
+    assert "20 m planned" in caplog.text
+    spans = path.lane_change_spans
+    assert len(spans) == 3 and all(b - a >= 18.0 for a, b in spans), spans
+    assert spans[-1][1] < path.junction_spans[0][0]
