@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from udmc_sumo.angles import wrap_angle
 from udmc_sumo.control.actuators import ActuatorEstimate
 from udmc_sumo.control.agent_filter import AgentFilterConfig, AgentTracker
 from udmc_sumo.control.agent_slots import (
@@ -41,7 +42,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
     held_reference,
     path_from_lane,
 )
-from udmc_sumo.control.rules.line_relief import relieve_lines
+from udmc_sumo.control.rules.line_relief import relieve_for_body, relieve_lines
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
 from udmc_sumo.control.rules.right_of_way import JunctionYield
@@ -319,9 +320,14 @@ class UDMCDriver:
                                  None if lead is None else agents.vehicles[lead].speed)
         if cfg.rules.line_relief is not None and on_path.any():
             # Rows held on another lane have that lane's lines, around the ego already.
+            relief = cfg.rules.line_relief
             rel_offset, rel_kind, _ = relieve_lines(
                 line_offset[on_path], kind[on_path], lines.virtual[on_path], pose.r,
-                0.5 * self.context.vehicle.width, cfg.rules.line_relief)
+                0.5 * self.context.vehicle.width, relief)
+            if float(ego[3]) < relief.body_speed:
+                dpsi = wrap_angle(float(ego[2]) - float(self.path.heading_at(pose.s)))
+                rel_offset = relieve_for_body(rel_offset, rel_kind, pose.r, dpsi,
+                                              self.context.vehicle, relief)
             line_offset, kind = line_offset.copy(), kind.copy()
             line_offset[on_path], kind[on_path] = rel_offset, rel_kind
         values["line_offset"] = line_offset

@@ -16,15 +16,26 @@ is on its far side) is relieved for the whole horizon: a virtual line moves out 
 eq. 16). The tracking term still brings the ego back to its path, at a cost the other fields can
 outweigh; the outermost line on each side (the road's edge or the opposing boundary) is never
 relieved: beyond it the ego is off the road or against the traffic, and must come back.
+
+Below ``body_speed`` the body counts too (``relieve_for_body``). Stopped mid-change at 37 to
+38 deg to its lane (for a red light, a queue), the ego had a wheel at a line; driving on
+moves that wheel further out whatever the steering, so F_NR and the wheel field held it there,
+standing, for the rest of the run (Town10HD seed-2500 route 20, Town03 seed-1500 route 17:
+the front wheel 8 cm inside the line, where the wheel field is 1.6e4 a step). So every
+non-crossable line the centre or a wheel is over or within ``body_clearance`` of, the road's
+edge included, stands that far beyond the outermost of them for the horizon: the ego can
+straighten up, and the wall follows it in step by step as it does.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from udmc_sumo.checks import check_positive
+from udmc_sumo.vehicle import VehicleParams
 
 NON_CROSSABLE, CROSSABLE = 2, 1
 
@@ -33,9 +44,14 @@ NON_CROSSABLE, CROSSABLE = 2, 1
 class LineReliefConfig:
     clearance: float = 0.3
     """A relieved virtual line sits this far beyond the ego's side [m]."""
+    body_speed: float = 2.0
+    """Below this speed, lines under the ego's wheels are relieved too [m/s] (0: never)."""
+    body_clearance: float = 0.5
+    """... to this far beyond the wheels [m]: the wheel field's range (``WheelNrConfig``), so
+    the wall does not push where it stands (at 0.3 m the ego moved 0.5 m and stood again)."""
 
     def __post_init__(self) -> None:
-        check_positive(self, (), ("clearance",))
+        check_positive(self, (), ("clearance", "body_speed", "body_clearance"))
 
 
 def relieve_lines(offset: np.ndarray, kind: np.ndarray, virtual: np.ndarray, r0: float,
@@ -69,3 +85,24 @@ def relieve_lines(offset: np.ndarray, kind: np.ndarray, virtual: np.ndarray, r0:
                 continue
             relieved += 1
     return offset, kind, relieved
+
+
+def relieve_for_body(offset: np.ndarray, kind: np.ndarray, r0: float, dpsi: float,
+                     vehicle: VehicleParams, config: LineReliefConfig) -> np.ndarray:
+    """``offset`` (``(n, slots)``, left positive, in the reference points' frames) with each
+    non-crossable line that the ego's centre (``r0`` [m] left of the path) or one of its four
+    wheels is over, or nearer than ``body_clearance``, moved out to ``body_clearance`` beyond
+    the outermost of them on its side;
+    ``dpsi`` is the ego's heading less the path's [rad] (the module's last paragraph)."""
+    lon = np.array([vehicle.lf, vehicle.lf, -vehicle.lr, -vehicle.lr])
+    lat = 0.5 * vehicle.width * np.array([1.0, -1.0, 1.0, -1.0])
+    points = np.append(r0 + lon * math.sin(dpsi) + lat * math.cos(dpsi), r0)
+    left, right = float(points.max()), float(points.min())
+    out = offset.copy()
+    nr = kind == NON_CROSSABLE
+    gap = config.body_clearance
+    over_left = nr & (out > 0.0) & (out < left + gap)
+    over_right = nr & (out < 0.0) & (out > right - gap)
+    out[over_left] = left + gap
+    out[over_right] = right - gap
+    return out
