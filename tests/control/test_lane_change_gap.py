@@ -14,6 +14,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
     gap_is_safe,
     held_lines,
     held_reference,
+    path_from_here,
     path_from_lane,
     target_gap,
 )
@@ -273,3 +274,40 @@ def test_a_lane_change_spans_a_lane_section_link_and_its_gap_is_beside_the_ego()
     gate = LaneChangeGate(path, network, LaneChangeGapConfig())
     (_, _, source, target), = gate._spans
     assert (source.id, target.id) == ("19_3", "19_4")
+
+
+def test_past_the_held_lane_end_the_path_is_planned_again_from_its_link(ml_acc) -> None:
+    """Town10HD seed-1500 route 9: held on -2_3, the ego could not stop before junction 532,
+    stood 155 s inside it, then followed its path across to the other link, into a car. Held
+    standing past the lane's end, the new path starts on the link the ego entered, not on the
+    path's own link beside it."""
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    source = network.lane("-1_0")
+    held_at = ego_at(network, 30.0, 2.0)
+    assert not gate.past_end(source, held_at, HALF_LENGTH)
+    link = network.lane(next(c.via_lane for c in network.connections_from("-1_0")
+                             if c.via_lane))
+    inside = np.array([*link.position(1.0), float(link.heading_at(1.0)), 0.0, 0.0, 0.0])
+    assert gate.past_end(source, inside, HALF_LENGTH)
+    start, heading, goal = EGO["ml_acc"]
+    route = network.route(start, goal, start_heading=heading)
+    new = path_from_here(LaneGraph.build(network), route, source, inside)
+    assert new is not None and new.lane_at(0.0).id == link.id
+    assert np.linalg.norm(new.position(0.0) - inside[:2]) < 0.1
+
+
+@pytest.mark.skipif(carla_town_missing("Town10HD") is not None,
+                    reason=str(carla_town_missing("Town10HD")))
+def test_a_car_on_the_second_junction_lane_of_the_target_counts() -> None:
+    """Town10HD seed-1500 route 9: let across to its path's link at junction 532, the ego hit
+    a car creeping on the link's second junction lane (:532_16_*), which the gap check did not
+    look at. A car standing just onto it is a leader 8 m ahead of the held ego."""
+    from udmc_sumo.experiments.route_trials import load_town
+
+    network = load_town(carla_town("Town10HD"))
+    target = network.lane("-2_4")
+    ego = np.array([*network.lane("-2_3").position(7.5), float(target.heading_at(7.5))])
+    standing = car(network, ":532_16_0", 0.5, 0.0)
+    assert not gap_is_safe(target, network, [standing], ego[:2], 3.0, HALF_LENGTH, CONFIG)
+    assert gap_is_safe(target, network, [standing], ego[:2], 0.5, HALF_LENGTH, CONFIG)

@@ -40,6 +40,7 @@ from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
     held_lines,
     held_reference,
+    path_from_here,
     path_from_lane,
 )
 from udmc_sumo.control.rules.line_relief import relieve_for_body, relieve_lines
@@ -148,6 +149,9 @@ class UDMCDriver:
         stuck = None if self.lane_gate is None else self.lane_gate.stuck_on(obs.time)
         if stuck is not None:  # held long at a lane's end: is the change needed at all?
             path = path_from_lane(self._graph, self.context.route, stuck, obs.ego[:2])
+            if path is None and self.lane_gate.past_end(  # type: ignore[union-attr]
+                    stuck, obs.ego, 0.5 * self.context.vehicle.length):
+                path = path_from_here(self._graph, self.context.route, stuck, obs.ego)
             if path is not None:
                 log.info("t=%.2f s: held on %s, planning again from it", obs.time, stuck.id)
                 self._follow(path)

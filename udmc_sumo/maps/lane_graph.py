@@ -292,6 +292,14 @@ class LaneGraph:
         goals = self._ends(goal_xy, None, "goal")
         return self._search(starts, goals, None, (start_xy, goal_xy))
 
+    def astar_from(self, lane: Lane, s: float, goal_xy: Sequence[float] | np.ndarray
+                   ) -> list[Waypoint]:
+        """Cheapest waypoint path from SUMO position ``s`` on ``lane`` to ``goal_xy`` (snapped
+        as in ``astar``), on any lanes; ValueError when there is none."""
+        start = self._route_end(lane, s, "start")
+        return self._search([start], self._ends(goal_xy, None, "goal"), None,
+                            (lane.position(s), goal_xy))
+
     def astar_route(self, route: Route, leave_route: bool = True) -> list[Waypoint]:
         """Waypoint path along a ``RoadNetwork.route`` result: from its start lane and position
         to its goal lane and position, on its edges and the junction lanes between them (so the

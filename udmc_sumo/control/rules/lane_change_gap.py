@@ -13,6 +13,12 @@ at ``safe_decel``) behind the ego's rear, one ahead ``front_time_gap`` ahead of 
 Without such a gap the reference is held on the lane of origin, its speed capped to stop at the
 lane's end, and once the gap opens it returns to the path over ``release_time``.
 
+Held standing that long with its front past its lane's end at a junction (it could not stop in
+time), the change is not made: the path is planned again from where the ego is, on any lanes
+(``path_from_here``), and the ego drives on along the link it is on. Held there instead, it
+stood 155 s inside junction 532, then followed its path across to the other link, into a car
+(Town10HD seed-1500 route 9). Still moving there, it is let across when the gap opens.
+
 Held standing for ``replan_after`` seconds, the ego asks whether it needs the change at all:
 where its own lane also leads to the route's next road (Town03: both lanes of road 76 turn
 right onto road 36, the path had chosen the left one for a later turn), the path is planned
@@ -33,6 +39,7 @@ from udmc_sumo.control.rules.followers import SAME_WAY_COS
 from udmc_sumo.maps.lane import Lane
 from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.lane_lines import LineKind, lines_around
+from udmc_sumo.maps.lane_links import continuation
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
 from udmc_sumo.maps.routing import Route
@@ -109,8 +116,9 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
     s_ego = lane.local_coordinates(ego_xy)[0]
     behind_start = {lid: network.lane(lid).length for lid in network.incoming_lanes(lane.id)}
     # Held at the lane's end, the ego is level with the cars that just left it: those on the
-    # junction lanes it leads to count too (Town10HD seed-1500 route 20 was hit by one).
-    ahead_from = {c.via_lane for c in network.connections_from(lane.id) if c.via_lane}
+    # junction lanes it leads to count too (Town10HD seed-1500 route 20 was hit by one), the
+    # whole chain of them (route 9: by one on the second, creeping at 1.2 m/s).
+    ahead_from = _junction_chains(network, lane)
     safe, leader_rear = True, math.inf
     for a in vehicles:
         if a.lane_id == lane.id:
@@ -119,7 +127,8 @@ def target_gap(lane: Lane, network: RoadNetwork, vehicles: Iterable[Agent], ego_
             s_a = network.lane(a.lane_id).local_coordinates(a.pose[:2])[0] \
                 - behind_start[a.lane_id]
         elif a.lane_id in ahead_from:
-            s_a = lane.length + network.lane(a.lane_id).local_coordinates(a.pose[:2])[0]
+            s_a = ahead_from[a.lane_id] + network.lane(a.lane_id).local_coordinates(
+                a.pose[:2])[0]
         else:
             continue
         if math.cos(float(a.pose[2]) - float(lane.heading_at(max(s_a, 0.0)))) < SAME_WAY_COS:
@@ -148,6 +157,23 @@ def _target(network: RoadNetwork, source: Lane, end: Lane, side: str) -> Lane:
         return end
     beside = network.left_of(source) if side == "left" else network.right_of(source)
     return beside if beside is not None else end
+
+
+def _junction_chains(network: RoadNetwork, lane: Lane, max_hops: int = 4) -> dict[str, float]:
+    """The junction lanes of ``lane``'s links, each with where it starts along ``lane``'s
+    position axis (past its end) [m]."""
+    out: dict[str, float] = {}
+    todo = [(c.via_lane, lane.length) for c in network.connections_from(lane.id) if c.via_lane]
+    for _ in range(max_hops):
+        nxt = []
+        for lid, start in todo:
+            if lid in out:
+                continue
+            out[lid] = start
+            after = start + network.lane(lid).length
+            nxt += [(c.via_lane or c.to_lane, after) for c in network.connections_from(lid)]
+        todo = [(lid, st) for lid, st in nxt if network.lane(lid).is_internal]
+    return out
 
 
 def _is(a: Lane | None, b: Lane) -> bool:
@@ -214,6 +240,13 @@ class LaneChangeGate:
             self._held = self._released_at = None
             return None
         return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
+
+    def past_end(self, lane: Lane, ego: np.ndarray, half_length: float) -> bool:
+        """Is the ego's front (``half_length`` [m] ahead of its centre) past the end of
+        ``lane`` at a junction? Not at a lane-section link: the change may end beyond it."""
+        if lane.local_coordinates(ego[:2])[0] + half_length <= lane.length:
+            return False
+        return continuation(self.network, lane) is None
 
     def stuck_on(self, t: float) -> Lane | None:
         """The lane the ego has stood held on for ``replan_after`` seconds by time ``t``
@@ -284,6 +317,32 @@ def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray
     if any(a < entry for a, _ in path.lane_change_spans):
         return None
     return path
+
+
+def path_from_here(graph: LaneGraph, route: Route, lane: Lane, ego: np.ndarray
+                   ) -> ReferencePath | None:
+    """The path to ``route``'s goal, on any lanes, from the ego's point on the junction lane it
+    entered from ``lane`` (of ``lane``'s links, the one nearest the ego): the module's second
+    paragraph. ``None`` where there is none. Snapped freely, the start took the path's own
+    link 3 m to the side, and the ego cut across to it unchecked."""
+    links = [graph.network.lane(c.via_lane) for c in graph.network.connections_from(lane.id)
+             if c.via_lane]
+    if not links:
+        return None
+
+    def at(ln: Lane) -> float:
+        return float(np.clip(ln.local_coordinates(ego[:2])[0], 0.0, ln.length))
+
+    def misfit(ln: Lane) -> float:  # [m] off it, plus [rad] off its heading there
+        turn = float(ln.heading_at(at(ln))) - float(ego[2])
+        return ln.distance(ego[:2]) + abs(math.remainder(turn, math.tau))
+
+    link = min(links, key=misfit)
+    s = at(link)
+    try:
+        return ReferencePath(graph.astar_from(link, s, route.goal_lane.position(route.goal_s)))
+    except ValueError:
+        return None
 
 
 WALL_MARGIN = 0.3
