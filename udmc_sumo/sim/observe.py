@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -62,8 +62,6 @@ class Observer:
         self.config = config
         self._hist: dict[str, deque[np.ndarray]] = {}
         self._stop_lines = {(s.tls_id, s.link_index): s for s in network.stop_lines}
-        self._ahead: tuple[TrafficLight, ...] = ()  # the last lights seen along the route
-        self._last_xy: np.ndarray | None = None
         self._subscribed = False
         # Episode time starts when the ego is on the road (the step after its insertion).
         self._step0 = session.step_count
@@ -87,7 +85,7 @@ class Observer:
             ego=ego,
             agents=agents,
             far_vehicles=far,
-            lights=self._lights(ego),
+            lights=self._lights(),
             lane=self._lane_context(ego),
             route_progress=float(self.session.api.vehicle.getDistance(EGO_ID)),
             distance_to_goal=self.distance_to_goal(ego),
@@ -172,36 +170,7 @@ class Observer:
                      lane_id=str(v.get(tc.VAR_LANE_ID, "")),
                      z=float(v.get(tc.VAR_POSITION3D, (0.0, 0.0, 0.0))[2]))  # type: ignore[index]
 
-    def _lights(self, ego: np.ndarray) -> tuple[TrafficLight, ...]:
-        """The lights ahead along SUMO's route of the ego. Moved onto another link's junction
-        lane, the ego has its SUMO route cut to that link, and it is restored only once the
-        ego is out of the junction (``Ego``): the lights beyond the junction vanish. So inside
-        a junction (or on no lane, as on its seam) the lights last seen go on, nearer by the
-        distance driven, with their states of this step, until passed (Town03 seed-3000
-        route 24: the light 4 m after junction 524, red and 36 m ahead before it, was seen
-        again 1.9 m before its line at 7.5 m/s, and run)."""
-        seen = self._next_lights()
-        travelled = 0.0 if self._last_xy is None else float(np.hypot(*(ego[:2]
-                                                                        - self._last_xy)))
-        self._last_xy = ego[:2].copy()
-        lane = self.session.api.vehicle.getLaneID(EGO_ID)
-        if lane and not lane.startswith(":"):  # on a road (not none, not a junction lane)
-            self._ahead = seen
-            return seen
-        known = {(tl.tls_id, tl.link_index) for tl in seen}
-        carried = [self._carried(tl, travelled) for tl in self._ahead
-                   if (tl.tls_id, tl.link_index) not in known and tl.distance > travelled]
-        self._ahead = tuple(sorted((*seen, *carried), key=lambda tl: tl.distance))
-        return self._ahead
-
-    def _carried(self, light: TrafficLight, travelled: float) -> TrafficLight:
-        states = link_states_from_sumo(
-            self.session.api.trafficlight.getRedYellowGreenState(light.tls_id))
-        state = states[light.link_index] if light.link_index < len(states) else light.state
-        return replace(light, distance=light.distance - travelled, state=state,
-                       link_states=states)
-
-    def _next_lights(self) -> tuple[TrafficLight, ...]:
+    def _lights(self) -> tuple[TrafficLight, ...]:
         api = self.session.api
         out = []
         for tls_id, link_index, dist, state in api.vehicle.getNextTLS(EGO_ID):
