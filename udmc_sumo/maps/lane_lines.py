@@ -199,7 +199,7 @@ def _no_room_to_pass(path: ReferencePath, s: float, lk: int, rk: int, cfg: LaneL
     ahead and before the next junction, the line on that side of the path's lane is not
     crossable; as they are where the path itself changes lanes within that stretch."""
     end = s + cfg.pass_room
-    if any(b > s and a < end for a, b in path.lane_change_spans):
+    if path.changes_lanes_in(s, end):
         return lk, rk
     cr, nr = int(LineKind.CROSSABLE), int(LineKind.NON_CROSSABLE)
     for s_ahead in np.arange(s + PASS_SAMPLE, min(end, path.end_s) + 1e-9, PASS_SAMPLE):

@@ -263,6 +263,10 @@ class ReferencePath:
         p = self.position(s)
         return a if a.distance(p) <= b.distance(p) else b
 
+    def changes_lanes_in(self, s0: float, s1: float) -> bool:
+        """Does a lane change of the path overlap ``(s0, s1)`` [m]?"""
+        return any(b > s0 and a < s1 for a, b in self.lane_change_spans)
+
     def in_junction(self, s: float) -> bool:
         """The path is on a junction lane at ``s`` (links shorter than ``min_junction_length``
         do not count)."""
@@ -305,7 +309,7 @@ class ReferencePath:
                 continue
             if entry - s > lookahead:
                 return 0
-            if (any(b > s and a < entry for a, b in self.lane_change_spans)
+            if (self.changes_lanes_in(s, entry)
                     and self.road_lane_at(s) is not self._knot_lanes[knot - 1]):
                 # Still to change into the turning lane: do not lock this one. Once on it,
                 # lock it even while the path finishes the change (Town03 sig_inter changes

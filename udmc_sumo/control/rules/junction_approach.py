@@ -64,7 +64,7 @@ def lock_approach(path: ReferencePath, s_steps: np.ndarray, kind: np.ndarray, r0
                  if s_first < a <= s_last + config.distance
                  and abs(wrap_angle(float(path.heading_at(b)) - float(path.heading_at(a))))
                  >= min_bend), None)
-    if bend is None or any(b > s_first and a < bend for a, b in path.lane_change_spans):
+    if bend is None or path.changes_lanes_in(s_first, bend):
         return kind
     locked = np.array([bend - config.distance <= s < bend
                        and not path.lane_at(float(s)).is_internal for s in s_steps])

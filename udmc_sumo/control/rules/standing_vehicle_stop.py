@@ -86,7 +86,7 @@ def keep_lane(kind: np.ndarray, path: ReferencePath, s0: float, stop_s: float) -
     """Line kinds (``maps.lane_lines.LineKind`` values, one row per horizon step) with the
     crossable ones non-crossable, unless the path changes lanes between ``s0`` and ``stop_s``
     (the module's last paragraph)."""
-    if any(b > s0 and a < stop_s for a, b in path.lane_change_spans):
+    if path.changes_lanes_in(s0, stop_s):
         return kind
     out = kind.copy()
     out[out == int(LineKind.CROSSABLE)] = int(LineKind.NON_CROSSABLE)
