@@ -34,6 +34,8 @@ class Stop:
 
     tl: np.ndarray
     s: float | None
+    behind_vehicle: bool = False
+    """The stop is before a standing vehicle (``rules.standing_vehicle_stop``)."""
 
 
 @dataclass(frozen=True)

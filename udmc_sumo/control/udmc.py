@@ -121,7 +121,6 @@ class UDMCDriver:
         self._plan_u: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
         self._since_success = 0
-        self._behind: Stop | None = None  # this step's stop behind a standing vehicle
         self._u_prev = np.zeros(2)
         # The applied control is not observed: the commands through the modelled lag.
         self._applied = ActuatorEstimate(cfg.ocp.actuator_lag, context.dt)
@@ -232,8 +231,8 @@ class UDMCDriver:
                                            queue_end_s=queue_end)
             if line_s is not None:
                 standing = Stop(virtual_stop_line(self.path, line_s),
-                                red_light_stop_s(line_s, s0, front, cfg.stop_margin))
-        self._behind = standing
+                                red_light_stop_s(line_s, s0, front, cfg.stop_margin),
+                                behind_vehicle=True)
         if light is not None and rules.red_light_stop:
             return nearest_stop([standing, Stop(light.tl, red_light_stop_s(
                 light.line_s, s0, front, cfg.stop_margin))])
@@ -286,7 +285,7 @@ class UDMCDriver:
                                    ocp.config.line_slots, _NO_TURN_LOCK if out_of_lane else None)
         line_offset, kind = lines.offset, lines.kind
         queue = self.config.rules.standing_vehicle_stop
-        if (stop is not None and stop is self._behind and not out_of_lane
+        if (stop is not None and stop.behind_vehicle and not out_of_lane
                 and queue is not None and queue.keep_lane):
             kind = keep_lane(kind, self.path, pose.s, float(stop.s))
         on_path = np.ones(n, dtype=bool)

@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from udmc_sumo.angles import wrap_angle
 from udmc_sumo.checks import check_positive
 from udmc_sumo.control.rules.followers import SAME_WAY_COS
 from udmc_sumo.maps.lane import Lane
@@ -334,8 +335,8 @@ def path_from_here(graph: LaneGraph, route: Route, lane: Lane, ego: np.ndarray
         return float(np.clip(ln.local_coordinates(ego[:2])[0], 0.0, ln.length))
 
     def misfit(ln: Lane) -> float:  # [m] off it, plus [rad] off its heading there
-        turn = float(ln.heading_at(at(ln))) - float(ego[2])
-        return ln.distance(ego[:2]) + abs(math.remainder(turn, math.tau))
+        return ln.distance(ego[:2]) + abs(wrap_angle(float(ln.heading_at(at(ln)))
+                                                     - float(ego[2])))
 
     link = min(links, key=misfit)
     s = at(link)
