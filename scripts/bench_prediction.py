@@ -1,7 +1,8 @@
 """Benchmark the motion predictors on held-out windows: ADE/FDE, calibration, inference time.
 
 Scores IGPR (the shipped models), the LSTM (the paper's ablation; skipped, with the reason
-printed, when PyTorch is not installed), CV and CTRV on three sets of vehicles, each its own row:
+printed, when PyTorch is not installed), CV, CTRV and CTRA on three sets of vehicles, each its own
+row (the targets compare IGPR with the better of CV and CTRV, as the issue states them):
 
 * real: people's driving, the NGSIM US-101 tracks in ``real/`` of the data directory
   (``udmc_sumo.prediction.recorded``; resampled to 0.05 s, stride 5, moving windows). These are
@@ -20,7 +21,7 @@ BLAS (and torch) held to one thread, as on a machine whose other cores run the s
 
 ADE: mean distance over the 10 predicted positions; FDE: at the last (0.5 s); both in metres,
 averaged over windows. Calibration: share of true x and y coordinates within 1 and 2 predicted
-standard deviations (a calibrated Gaussian gives 0.683 and 0.954; CV/CTRV std are heuristics).
+standard deviations (a calibrated Gaussian gives 0.683 and 0.954; the kinematic std are heuristics).
 """
 
 from __future__ import annotations
@@ -61,13 +62,14 @@ def default_data() -> Path:
 
 
 def predictors(kind: str, models: Path | None) -> dict[str, Predictor]:
-    """IGPR, LSTM (if torch is there), CV, CTRV; the learned ones from ``models`` if given."""
+    """IGPR, LSTM (if torch is there), CV, CTRV, CTRA; the learned ones from ``models`` if
+    given."""
     out: dict[str, Predictor] = {"igpr": IGPRPredictor.from_file(models / f"{kind}.npz")
                                  if models is not None else make_predictor("igpr", kind)}
     if HAS_TORCH:
         out["lstm"] = (LSTMPredictor.from_folder(models, kind) if models is not None
                        else make_predictor("lstm", kind))
-    return out | {"cv": make_predictor("cv", kind), "ctrv": make_predictor("ctrv", kind)}
+    return out | {k: make_predictor(k, kind) for k in ("cv", "ctrv", "ctra")}
 
 
 def score(pred: Predictor, windows: np.ndarray) -> dict[str, float]:
@@ -223,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
             times["lstm vehicle"] = extra["inference_ms_lstm"] = timing(vehicles["lstm"], h_pool)
         times["cv"] = extra["inference_ms_cv"] = timing(vehicles["cv"], h_pool)
         times["ctrv"] = extra["inference_ms_ctrv"] = timing(vehicles["ctrv"], h_pool)
+        times["ctra"] = extra["inference_ms_ctra"] = timing(vehicles["ctra"], h_pool)
     print("\nbatched inference (mean only, one BLAS thread), median of 300 calls [ms]:")
     print(f"  {'agents':>12} " + " ".join(f"{n:>7}" for n in result["inference_ms"]))
     for label, t in times.items():

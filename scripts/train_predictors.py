@@ -12,14 +12,23 @@ for the fast variance and writes the model file. It then checks the NumPy infere
 scikit-learn's own prediction and prints the results.
 
     python scripts/train_predictors.py                       # both kinds, into the package
-    # the shipped vehicle model (about 17 min on a loaded 2-core machine):
-    python scripts/train_predictors.py --kinds vehicle --val-seeds 3 --n 700 --carla-share 0.4 \
-        --subset 300 --restarts 1 --final-iter 60 --base cv --vel-steps 14 --speed-steps 7 14 \
-        --noise-pos 0.02 --noise-yaw 0.01 --noise-speed 0.1
+    # the shipped vehicle model (about 2 min on this 2-core machine):
+    python scripts/train_predictors.py --kinds vehicle --val-seeds 3 --carla-val-vehicles 10 \
+        --n 1500 --carla-share 0.7 --subset 300 --restarts 1 --final-iter 60 --base ctra \
+        --heading yaw --fit-rows 0 --pos-steps 0 7 --yaw-steps --vel-steps 14 \
+        --speed-steps 0 7 14 --kinematic-features --noise-pos 0.05 --noise-yaw 0.03 \
+        --noise-speed 0.2 --gate
     python scripts/train_predictors.py --val-seeds 3 --out /tmp/m --n 800   # design experiments
 
 With ``--val-seeds`` those training seeds are held out and the model is scored on them against
-CV and CTRV (model selection without touching the test split).
+CV, CTRV and CTRA (model selection without touching the test split). ``--gate`` then applies the
+transfer gate (``prediction/transfer_gate.py``): a group's learned mean is kept only where it
+lowers the error on every validation set (those seeds clean and with tracker noise, and the
+``--carla-val-vehicles``) by more than two standard errors. For the shipped vehicle model it
+kept none: the longitudinal correction raised the error on clean held-out SUMO tracks (it had
+learned to damp every acceleration, because some training tracks were noisy), the yaw one on
+clean SUMO and CARLA, and the lateral one's gain was within the noise. The shipped model's mean
+is therefore CTRA's; the GP gives its standard deviation.
 """
 
 from __future__ import annotations
@@ -66,6 +75,11 @@ from udmc_sumo.prediction.training import (  # noqa: E402
     projected_process_matrix,
     select_windows,
     sklearn_reference,
+)
+from udmc_sumo.prediction.transfer_gate import (  # noqa: E402
+    group_scores,
+    passing_groups,
+    without_groups,
 )
 from udmc_sumo.resources import cache_dir  # noqa: E402
 
@@ -135,6 +149,11 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
         choice = choose_inducing(X, final, Xq, sizes=tuple(
             m for m in INDUCING_SIZES if m <= args.max_inducing), tolerance=args.std_tolerance)
         idx = choice.indices
+        if g not in args.mean_groups:
+            # The group's mean stays the base extrapolation: its learned correction did not
+            # survive the transfer checks (see the module docstring); its variance still is
+            # the GP's, which needs no alpha.
+            final = replace(final, alpha=np.zeros_like(final.alpha))
         fits[g] = final
         print(f"  {g:>3}: lml subset {first.lml:9.1f} (n={len(sub)}, {args.restarts} restarts), "
               f"full {final.lml:9.1f}; {final.kernel_repr}; {len(idx)} inducing points (std vs "
@@ -159,6 +178,7 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
             "carla_windows": n_carla, "carla_vehicles": [carla_train_vehicles(args).start,
                                                          carla_train_vehicles(args).stop - 1],
             "tracker_noise": asdict(noise), "shrink": args.shrink,
+            "mean_groups": list(args.mean_groups),
             "shrink_m": args.shrink_m,
             "source": "SUMO 1.28 windows from scripts/collect_prediction_data.py (varied "
                       "vehicle types, sublane model on odd seeds)"}
@@ -166,6 +186,8 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     path = save_model(args.out / f"{kind}.npz", arrays)
     print(f"  wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     check_against_sklearn(path, X, fits, data, sel & ~val_mask, args.seed)
+    if args.gate:
+        path = gate(path, arrays, info, validation_sets(kind, data, val_mask, noise, args))
     if kind == "vehicle" and args.carla_val_vehicles:
         cv_w = carla_windows(carla_val_vehicles(args), stride=5)
         if cv_w is not None:
@@ -177,6 +199,47 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
                                                noise, np.random.default_rng(args.seed + 11)),
                  "validation with tracker noise (moving)")
     return info
+
+
+def validation_sets(kind: str, data: dict[str, np.ndarray], val_mask: np.ndarray,
+                    noise: TrackerNoise, args: argparse.Namespace, limit: int = 15000
+                    ) -> dict[str, np.ndarray]:
+    """The held-out windows the transfer gate scores on: the validation seeds' moving windows,
+    clean and with tracker noise, and (vehicles) the CARLA validation vehicles."""
+    idx = np.flatnonzero(val_mask & ~data["stationary"])
+    if len(idx) > limit:
+        idx = np.sort(np.random.default_rng(args.seed).choice(idx, limit, replace=False))
+    w = data["windows"][idx]
+    sets = {"SUMO validation seeds": w,
+            "the same with tracker noise": add_tracker_noise(w, noise, np.random.default_rng(
+                args.seed + 13))}
+    if kind == "vehicle" and args.carla_val_vehicles:
+        cw = carla_windows(carla_val_vehicles(args), stride=5)
+        if cw is not None:
+            sets[f"CARLA vehicles {carla_val_vehicles(args).start}-"
+                 f"{carla_val_vehicles(args).stop - 1}"] = cw
+    return sets
+
+
+def gate(path: Path, arrays: dict[str, np.ndarray], info: dict,
+         sets: dict[str, np.ndarray]) -> Path:
+    """The transfer gate (``prediction/transfer_gate.py``): keep a group's learned mean only
+    where it clearly lowers the error on every validation set; rewrite the model without the
+    others."""
+    scores = group_scores(load_model(path), sets)
+    print("  transfer gate (error of the base, then with the group's learned correction):")
+    for s in scores:
+        print(f"    {s.group:>3} on {s.set_name}: {s.base:.4f} -> {s.learned:.4f} (se "
+              f"{s.se:.4f}) {'helps' if s.helps else 'no clear gain'}")
+    keep = [g for g in passing_groups(scores) if g in info["mean_groups"]]
+    dropped = [g for g in GROUPS if g not in keep]
+    print(f"  learned means kept: {', '.join(keep) or 'none'}; base mean for: "
+          f"{', '.join(dropped) or 'none'}")
+    info = info | {"mean_groups": keep, "transfer_gate": [
+        {"group": s.group, "set": s.set_name, "base": s.base, "learned": s.learned, "se": s.se}
+        for s in scores]}
+    out = without_groups(arrays, dropped) | {"info": np.array(json.dumps(info))}
+    return save_model(path, out)
 
 
 def carla_train_vehicles(args: argparse.Namespace) -> range:
@@ -192,7 +255,8 @@ def feature_config(args: argparse.Namespace) -> FeatureConfig:
     return FeatureConfig(centre=args.centre, base=args.base, heading=args.heading,
                          fit_rows=args.fit_rows, pos_steps=tuple(args.pos_steps),
                          yaw_steps=tuple(args.yaw_steps), vel_steps=tuple(args.vel_steps),
-                         speed_steps=tuple(args.speed_steps))
+                         speed_steps=tuple(args.speed_steps),
+                         kinematic=args.kinematic_features)
 
 
 def stored_variance(g: str, X: np.ndarray, fit, idx: np.ndarray, shrink_m: int
@@ -249,7 +313,7 @@ def evaluate(kind: str, path: Path, windows: np.ndarray, label: str, limit: int 
     h, f = split_windows(windows[idx])
     print(f"  {label}: {len(idx)} windows")
     for name, pred in (("igpr", IGPRPredictor.from_file(path)),
-                       ("cv", make_predictor("cv", kind)), ("ctrv", make_predictor("ctrv", kind))):
+                       *((k, make_predictor(k, kind)) for k in ("cv", "ctrv", "ctra"))):
         p = pred.predict(h)
         ade, fde = ade_fde(p.mean, f)
         c1, c2 = calibration(p.mean, p.std, f)
@@ -281,6 +345,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--yaw-steps", type=int, nargs="*", default=[14])
     ap.add_argument("--vel-steps", type=int, nargs="*", default=[])
     ap.add_argument("--speed-steps", type=int, nargs="*", default=[0, 7, 11, 14])
+    ap.add_argument("--mean-groups", nargs="*", default=list(GROUPS), choices=list(GROUPS),
+                    help="output groups whose mean the GP corrects; the others keep the base "
+                    "extrapolation as their mean and the GP only for their std")
+    ap.add_argument("--gate", action="store_true",
+                    help="transfer gate: keep a group's learned mean only where it lowers the "
+                    "error on every validation set (needs --val-seeds; vehicles also score on "
+                    "--carla-val-vehicles)")
+    ap.add_argument("--kinematic-features", action="store_true",
+                    help="CTRA's acceleration and turn rate and their standard errors as inputs")
     ap.add_argument("--noise-pos", type=float, default=TrackerNoise.position,
                     help="largest std of the position noise added to training histories [m]")
     ap.add_argument("--noise-yaw", type=float, default=TrackerNoise.yaw, help="... yaw [rad]")
@@ -303,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="hold these training seeds out and score on them")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.gate and not args.val_seeds:
+        ap.error("--gate needs --val-seeds (the gate scores on held-out seeds)")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     path = args.data / "train.npz"
     if not path.is_file():

@@ -13,7 +13,8 @@ from udmc_sumo.angles import wrap_angle
 from udmc_sumo.driver import Command, DriverContext, EgoMode
 from udmc_sumo.maps.lane_graph import Waypoint
 from udmc_sumo.maps.reference_path import ReferencePath
-from udmc_sumo.observation import Observation
+from udmc_sumo.observation import HISTORY_LEN, Observation
+from udmc_sumo.prediction.data import WINDOW_LEN
 from udmc_sumo.resources import data_dirs
 from udmc_sumo.scenario import Scenario
 
@@ -118,3 +119,30 @@ class Exploding(ScriptedControl):
         if observation.step >= 10:
             raise RuntimeError("boom")
         return super().step(observation)
+
+
+# -- motion prediction ------------------------------------------------------------------------
+DT = 0.05
+"""The controller step, of every prediction history row [s]."""
+
+
+def track(speed: float, yaw0: float = 0.0, turn: float = 0.0, accel: float = 0.0,
+          x0: float = 0.0, y0: float = 0.0, rows: int = WINDOW_LEN) -> np.ndarray:
+    """Exact kinematic track (rows, 5) at DT with SUMO-like velocity (along the heading)."""
+    out = np.zeros((rows, 5))
+    x, y, yaw, v = x0, y0, yaw0, speed
+    for k in range(rows):
+        out[k] = [x, y, wrap_angle(yaw), v * math.cos(yaw), v * math.sin(yaw)]
+        # Midpoint sub-steps: the track is the true curve to well below a millimetre.
+        for _ in range(20):
+            h = DT / 20
+            v_mid, yaw_mid = max(0.0, v + 0.5 * accel * h), yaw + 0.5 * turn * h
+            x += v_mid * math.cos(yaw_mid) * h
+            y += v_mid * math.sin(yaw_mid) * h
+            yaw += turn * h
+            v = max(0.0, v + accel * h)
+    return out
+
+
+def hist(*tracks: np.ndarray) -> np.ndarray:
+    return np.stack([t[:HISTORY_LEN] for t in tracks])

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from udmc_testing import DT, hist, track
 
 from udmc_sumo.observation import HISTORY_LEN, Agent, AgentKind
 from udmc_sumo.prediction import (
@@ -40,7 +41,6 @@ from udmc_sumo.prediction.igpr import (
 )
 from udmc_sumo.prediction.kinematic import CTRV, turn_rate
 
-DT = 0.05
 KINDS = ("vehicle", "pedestrian")
 NO_TORCH = pytest.mark.skipif(importlib.util.find_spec("torch") is None,
                               reason="the lstm predictor needs PyTorch (pip install torch==2.13.0)")
@@ -49,28 +49,6 @@ NAMES = [pytest.param(n, marks=NO_TORCH) if n == "lstm" else n for n in PREDICTO
 LEARNED = ["igpr", pytest.param("lstm", marks=NO_TORCH)]
 SV_HISTORY = Path(__file__).resolve().parents[3] / "shared" / "data" / "udmc_upstream" / \
     "sv_history.npy"
-
-
-def track(speed: float, yaw0: float = 0.0, turn: float = 0.0, accel: float = 0.0,
-          x0: float = 0.0, y0: float = 0.0, rows: int = WINDOW_LEN) -> np.ndarray:
-    """Exact kinematic track (rows, 5) at DT with SUMO-like velocity (along the heading)."""
-    out = np.zeros((rows, 5))
-    x, y, yaw, v = x0, y0, yaw0, speed
-    for k in range(rows):
-        out[k] = [x, y, wrap_angle(yaw), v * math.cos(yaw), v * math.sin(yaw)]
-        # Midpoint sub-steps: the track is the true curve to well below a millimetre.
-        for _ in range(20):
-            h = DT / 20
-            v_mid, yaw_mid = max(0.0, v + 0.5 * accel * h), yaw + 0.5 * turn * h
-            x += v_mid * math.cos(yaw_mid) * h
-            y += v_mid * math.sin(yaw_mid) * h
-            yaw += turn * h
-            v = max(0.0, v + accel * h)
-    return out
-
-
-def hist(*tracks: np.ndarray) -> np.ndarray:
-    return np.stack([t[:HISTORY_LEN] for t in tracks])
 
 
 # -- interface ---------------------------------------------------------------------------------
@@ -240,7 +218,8 @@ def test_shipped_models_exist_are_small_and_describe_themselves() -> None:
         model = load_model(shipped_model_path(kind))
         assert model.kind is PredictionKind(kind)
         assert model.dt == DT and model.horizon == 10
-        assert 100 <= model.n_train <= 2000
+        # Inference is linear in the training inputs (30 vehicles in about 1.2 ms at 2550).
+        assert 100 <= model.n_train <= 3000
         assert "training_networks" in model.info
 
 
@@ -292,7 +271,7 @@ def test_corrupt_model_files_give_one_clear_error(tmp_path: Path) -> None:
         load_model(_write(tmp_path / "version.npz", a, fix_checksum=True))
 
     a = dict(good)
-    a["lat_alpha"] = a["lat_alpha"] * 1.001
+    a["lat_alpha"] = a["lat_alpha"] + 1e-3
     with pytest.raises(ModelFileError, match="checksum mismatch"):
         load_model(_write(tmp_path / "edited.npz", a, fix_checksum=False))
 

@@ -25,7 +25,8 @@ class UdmcConfig:
     (the paper's runs drove the ring at about 5 m/s^2); 3.5 m/s^2 took the built-in U-turn too
     fast and left the route."""
     predictor: str = "igpr"
-    """Motion predictor of surrounding agents: ``igpr``, ``cv``, ``ctrv`` or ``none``."""
+    """Motion predictor of surrounding agents: ``igpr``, ``lstm``, ``cv``, ``ctrv``, ``ctra`` or
+    ``none``."""
     uncertainty_aware: bool = False
     """Widen vehicle and pedestrian fields by the predictor's standard deviation."""
     vehicle_radius: float = 60.0

@@ -8,7 +8,8 @@ of all agents of that kind::
 
 Names: ``igpr`` (the shipped Gaussian-process models, see ``igpr.py``), ``lstm`` (the paper's
 LSTM ablation, ``lstm.py``; needs the optional PyTorch), ``cv`` (constant velocity), ``ctrv``
-(constant turn rate and velocity), ``none`` (agents stay where they are).
+(constant turn rate and velocity), ``ctra`` (constant turn rate and acceleration), ``none``
+(agents stay where they are).
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from udmc_sumo.prediction.base import (
     histories_of,
     wrap_angle,
 )
-from udmc_sumo.prediction.kinematic import CTRV, ConstantVelocity, Stationary
+from udmc_sumo.prediction.kinematic import CTRA, CTRV, ConstantVelocity, Stationary
 
-PREDICTOR_NAMES = ("igpr", "lstm", "cv", "ctrv", "none")
+PREDICTOR_NAMES = ("igpr", "lstm", "cv", "ctrv", "ctra", "none")
 
 
 def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICLE) -> Predictor:
@@ -39,6 +40,8 @@ def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICL
         return ConstantVelocity(k)
     if key == "ctrv":
         return CTRV(k)
+    if key == "ctra":
+        return CTRA(k)
     if key == "none":
         return Stationary(k)
     if key == "igpr":
@@ -53,6 +56,7 @@ def make_predictor(name: str, kind: PredictionKind | str = PredictionKind.VEHICL
 
 
 __all__ = [
+    "CTRA",
     "CTRV",
     "DEFAULT_DT",
     "DEFAULT_HORIZON",

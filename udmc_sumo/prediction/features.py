@@ -26,10 +26,19 @@ from udmc_sumo.prediction.base import (
     check_horizon,
     wrap_angle,
 )
-from udmc_sumo.prediction.kinematic import CTRVConfig, lead_times, turn_rate
+from udmc_sumo.prediction.kinematic import (
+    CTRVConfig,
+    ctra_estimate,
+    ctra_motion,
+    lead_times,
+    turn_rate,
+)
 
-BASES = ("cv", "ctrv", "zero", "path")
+BASES = ("cv", "ctrv", "ctra", "zero", "path")
 HEADINGS = ("yaw", "path")
+SE_FLOOR = (0.01, 0.001)
+"""[m/s^2, rad/s] Added to the standard errors of CTRA's acceleration and turn rate before their
+log is taken: an exact track's zero error would be minus infinity."""
 PATH_BLEND_SPEED = 0.5
 """[m/s] The path heading is that of the fitted velocity plus this much along the last yaw, so
 that it turns smoothly into the yaw for a standing agent, whose fitted velocity is noise."""
@@ -49,9 +58,9 @@ class FeatureConfig:
     vel_steps: tuple[int, ...] = (0, 7, 11, 14)
     """History rows whose agent-frame velocity is an input."""
     base: str = "cv"
-    """Extrapolation the GP corrects: ``"cv"``, ``"ctrv"``, ``"zero"`` (the GP predicts the
-    whole future displacement, as the paper does) or ``"path"`` (the last reported speed along
-    the frame's heading: constant velocity that a noisy yaw does not turn)."""
+    """Extrapolation the GP corrects: ``"cv"``, ``"ctrv"``, ``"ctra"``, ``"zero"`` (the GP
+    predicts the whole future displacement, as the paper does) or ``"path"`` (the last reported
+    speed along the frame's heading: constant velocity that a noisy yaw does not turn)."""
     heading: str = "yaw"
     """Heading of the agent frame: ``"yaw"`` (the last history row's) or ``"path"`` (of the
     quadratic fit over the last ``fit_rows`` positions)."""
@@ -60,6 +69,11 @@ class FeatureConfig:
     and acceleration at the current time, in the agent frame, are four more inputs."""
     speed_steps: tuple[int, ...] = ()
     """History rows whose reported speed is an input (a speed does not depend on the yaw)."""
+    kinematic: bool = False
+    """Four more inputs: CTRA's acceleration and turn rate, and the log of their standard
+    errors. The errors tell a clean track from a tracker's noisy one, so that the GP can
+    learn how far to trust the extrapolated rates instead of damping them for every track
+    because some training tracks were noisy."""
 
     def __post_init__(self) -> None:
         if self.centre not in ("first", "last"):
@@ -79,7 +93,8 @@ class FeatureConfig:
     @property
     def n_features(self) -> int:
         return (2 * len(self.pos_steps) + len(self.yaw_steps) + 2 * len(self.vel_steps)
-                + len(self.speed_steps) + (4 if self.fit_rows else 0))
+                + len(self.speed_steps) + (4 if self.fit_rows else 0)
+                + (4 if self.kinematic else 0))
 
     def to_array(self) -> dict[str, np.ndarray]:
         """This config as plain arrays (for a model file)."""
@@ -89,7 +104,8 @@ class FeatureConfig:
                 "feat_pos_steps": np.array(self.pos_steps, dtype=np.int64),
                 "feat_yaw_steps": np.array(self.yaw_steps, dtype=np.int64),
                 "feat_vel_steps": np.array(self.vel_steps, dtype=np.int64),
-                "feat_speed_steps": np.array(self.speed_steps, dtype=np.int64)}
+                "feat_speed_steps": np.array(self.speed_steps, dtype=np.int64),
+                "feat_kinematic": np.array(self.kinematic)}
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> FeatureConfig:
@@ -98,7 +114,8 @@ class FeatureConfig:
                    pos_steps=tuple(int(v) for v in d["feat_pos_steps"]),
                    yaw_steps=tuple(int(v) for v in d["feat_yaw_steps"]),
                    vel_steps=tuple(int(v) for v in d["feat_vel_steps"]),
-                   speed_steps=tuple(int(v) for v in d["feat_speed_steps"]))
+                   speed_steps=tuple(int(v) for v in d["feat_speed_steps"]),
+                   kinematic=bool(d.get("feat_kinematic", False)))
 
 
 def quadratic_fit(h: np.ndarray, rows: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -149,6 +166,10 @@ def features(h: np.ndarray, cfg: FeatureConfig, dt: float) -> np.ndarray:
     if cfg.fit_rows:
         v, a = quadratic_fit(h, cfg.fit_rows, dt)
         parts += [rotate_to_frame(v[:, None], c, s)[:, 0], rotate_to_frame(a[:, None], c, s)[:, 0]]
+    if cfg.kinematic:
+        est = ctra_estimate(h, dt)
+        parts.append(np.stack([est.accel, est.rate, np.log(est.accel_se + SE_FLOOR[0]),
+                               np.log(est.rate_se + SE_FLOOR[1])], axis=1))
     return np.concatenate(parts, axis=1)
 
 
@@ -165,6 +186,11 @@ def base_trajectory(h: np.ndarray, cfg: FeatureConfig, dt: float, horizon: int) 
         return out
     yaw = frame_yaw(h, cfg, dt)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    if cfg.base == "ctra":
+        motion = ctra_motion(h, dt, horizon)
+        out[..., :2] = rotate_to_frame(motion[..., :2], c, s)
+        out[..., 2] = wrap_angle(motion[..., 2] + h[:, -1:, 2] - yaw[:, None])
+        return out
     v = rotate_to_frame(h[:, -1:, 3:5], c, s)[:, 0]  # agent-frame velocity (n, 2)
     if cfg.base == "cv":
         out[..., 0] = v[:, :1] * t

@@ -174,6 +174,9 @@ class IGPRModel:
         self._amp2 = np.array([g.amp2 for g in groups])
         self._noise = np.array([g.noise_total for g in groups])
         self._shrink_P = np.stack([g.shrink_P for g in groups]) if self.shrink > 0 else None
+        # A group the transfer gate dropped has alpha = 0: its mean is the prior mean, and a
+        # query that wants means only needs no kernel row at all.
+        self.learns_mean = bool(any(np.any(g.alpha_y != 0) for g in groups))
 
     @property
     def n_train(self) -> int:
@@ -191,6 +194,9 @@ class IGPRModel:
         ``shrink`` the mean is the plain GP mean (no fallback weight)."""
         k = self.horizon if horizon is None else horizon
         n = len(Z)
+        if not with_std and not self.learns_mean:
+            mean = np.broadcast_to(self._y_mean[:, None, :k], (3, n, k))
+            return np.moveaxis(mean, 0, -1).copy(), np.full((n, k, 3), np.nan)
         Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
         Zaug = np.concatenate([Zl, np.ones((3, n, 1)),
                                -0.5 * np.einsum("gij,gij->gi", Zl, Zl)[:, :, None]], axis=2)

@@ -1,4 +1,5 @@
-"""Kinematic yardsticks: constant velocity (CV), constant turn rate and velocity (CTRV), none.
+"""Kinematic yardsticks: constant velocity (CV), constant turn rate and velocity (CTRV),
+constant turn rate and acceleration (CTRA), none.
 
 They need no training, so they also serve as the fallback when no learned model is wanted. Their
 standard deviation is a documented heuristic (``KinematicStd``), not a learned quantity: position
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from udmc_sumo.observation import HISTORY_LEN
 from udmc_sumo.prediction.base import (
     DEFAULT_DT,
     DEFAULT_HORIZON,
@@ -148,6 +150,137 @@ class CTRV:
         mean[..., 1] = last[:, None, 1] + disp.imag
         mean[..., 2] = wrap_angle(last[:, None, 2] + wt)
         return Prediction(mean=mean, std=self.std.of(len(h), t), dt=dt)
+
+
+@dataclass(frozen=True)
+class CTRAConfig:
+    """How CTRA estimates the acceleration and turn rate from a history.
+
+    Both are least-squares slopes over the latest rows, not differences of two samples: the
+    speeds and yaws of recorded traffic carry a tracker's noise, and a slope over ``n`` rows
+    has ``sqrt(12 / n^3)`` of one sample's noise per row step. Each slope is then shrunk by its
+    own standard error ``se`` (from the fit's residuals): ``b * b^2 / (b^2 + shrink * se^2)``,
+    so a slope the history does not show clearly above its noise fades towards zero (constant
+    speed, straight on) instead of being extrapolated. The row counts and ``shrink`` were chosen
+    on the training data only (SUMO windows with and without tracker noise and the CARLA
+    training vehicles): 5 speeds (0.2 s), 10 yaws (0.45 s), ``shrink`` 4 (a slope counts in full
+    only well beyond two standard errors).
+    """
+
+    accel_rows: int = 5
+    """Latest reported speeds the acceleration is fitted to."""
+    yaw_rows: int = 10
+    """Latest yaws the turn rate is fitted to."""
+    min_speed: float = 0.5
+    """Below this speed the turn rate is taken as zero [m/s] (as CTRV's)."""
+    max_turn_rate: float = 1.5
+    """Fitted turn rates are clipped to +-this [rad/s]."""
+    shrink: float = 4.0
+    """Weight of a slope's squared standard error in its shrinkage (0: no shrinkage)."""
+    accel_bounds: tuple[float, float] = (-6.0, 4.0)
+    """Fitted accelerations are clipped to this range [m/s^2]: a car brakes harder than it
+    accelerates, and neither beyond its tyres."""
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.accel_rows <= HISTORY_LEN or not 2 <= self.yaw_rows <= HISTORY_LEN:
+            raise ValueError(f"CTRA rows must be in 2..{HISTORY_LEN}, got {self}")
+        if self.shrink < 0:
+            raise ValueError(f"shrink must be >= 0, got {self.shrink}")
+        if self.accel_bounds[0] > 0 or self.accel_bounds[1] < 0:
+            raise ValueError(f"accel_bounds must contain 0, got {self.accel_bounds}")
+
+
+def slope_fit(values: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(n,)`` least-squares slopes of ``values`` ``(n, k)`` sampled every ``dt``, and their
+    squared standard errors from the fit's residuals (zero for ``k`` = 2)."""
+    k = values.shape[1]
+    t = dt * (np.arange(k) - 0.5 * (k - 1))
+    tt = float(t @ t)
+    b = values @ t / tt
+    if k <= 2:
+        return b, np.zeros_like(b)
+    resid = values - values.mean(axis=1, keepdims=True) - b[:, None] * t
+    return b, (resid**2).sum(axis=1) / ((k - 2) * tt)
+
+
+def shrunk(b: np.ndarray, se2: np.ndarray, shrink: float) -> np.ndarray:
+    """Slopes ``b`` shrunk by their squared standard errors as ``CTRAConfig`` says."""
+    if shrink <= 0:
+        return b
+    return b * b**2 / np.maximum(b**2 + shrink * se2, 1e-12)
+
+
+@dataclass(frozen=True)
+class CTRAEstimate:
+    """What CTRA reads from each of ``n`` histories (all ``(n,)``)."""
+
+    speed: np.ndarray
+    """Last reported speed [m/s]."""
+    accel: np.ndarray
+    """Shrunk and clipped acceleration [m/s^2]."""
+    rate: np.ndarray
+    """Shrunk and clipped turn rate [rad/s] (zero below ``min_speed``)."""
+    accel_se: np.ndarray
+    """Standard error of the fitted acceleration before shrinkage [m/s^2]."""
+    rate_se: np.ndarray
+    """Standard error of the fitted turn rate before shrinkage [rad/s]."""
+
+
+def ctra_estimate(h: np.ndarray, dt: float, config: CTRAConfig = CTRAConfig()) -> CTRAEstimate:
+    """The speed, acceleration and turn rate CTRA extrapolates, from histories ``h``."""
+    speeds = np.hypot(h[:, -config.accel_rows:, 3], h[:, -config.accel_rows:, 4])
+    accel, accel_se2 = slope_fit(speeds, dt)
+    rate, rate_se2 = slope_fit(np.unwrap(h[:, -config.yaw_rows:, 2], axis=1), dt)
+    speed = speeds[:, -1]
+    rate = np.clip(shrunk(rate, rate_se2, config.shrink), -config.max_turn_rate,
+                   config.max_turn_rate)
+    return CTRAEstimate(
+        speed=speed,
+        accel=np.clip(shrunk(accel, accel_se2, config.shrink), *config.accel_bounds),
+        rate=np.where(speed < config.min_speed, 0.0, rate),
+        accel_se=np.sqrt(accel_se2), rate_se=np.sqrt(rate_se2))
+
+
+def ctra_motion(histories: np.ndarray, dt: float, horizon: int,
+                config: CTRAConfig = CTRAConfig()) -> np.ndarray:
+    """``(n, horizon, 3)`` world-frame ``[dx, dy, dyaw]`` of each agent from its current pose.
+
+    The speed changes at the fitted acceleration (and stays at zero once braked to a stop), the
+    velocity vector turns at the fitted rate; the path is integrated by the trapezoid rule on
+    ``dt`` (its error is ``(w dt)^2 / 12`` of the step, under 0.05 % at the largest rate).
+    """
+    h = check_histories(histories, min_len=max(config.accel_rows, config.yaw_rows))
+    last = h[:, -1]
+    est = ctra_estimate(h, dt, config)
+    t = dt * np.arange(horizon + 1, dtype=float)
+    s = np.maximum(est.speed[:, None] + est.accel[:, None] * t, 0.0)
+    # The direction of travel is the reported velocity's (the yaw where the agent stands).
+    direction = np.where(est.speed > 1e-9, np.arctan2(last[:, 4], last[:, 3]), last[:, 2])
+    vel = s * np.exp(1j * (direction[:, None] + est.rate[:, None] * t))
+    disp = np.cumsum(0.5 * (vel[:, 1:] + vel[:, :-1]) * dt, axis=1)
+    return np.stack([disp.real, disp.imag, est.rate[:, None] * t[1:]], axis=-1)
+
+
+class CTRA:
+    """Constant turn rate and acceleration: CTRV whose speed changes at the history's rate."""
+
+    name = "ctra"
+
+    def __init__(self, kind: PredictionKind | str = PredictionKind.VEHICLE,
+                 config: CTRAConfig = CTRAConfig(), std: KinematicStd | None = None) -> None:
+        self.kind = PredictionKind.parse(kind)
+        self.config = config
+        self.std = DEFAULT_STD[self.kind] if std is None else std
+
+    def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
+                horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
+        h = check_histories(histories, min_len=max(self.config.accel_rows,
+                                                   self.config.yaw_rows))
+        check_horizon(dt, horizon)
+        motion = ctra_motion(h, dt, horizon, self.config)
+        mean = h[:, -1:, :3] + motion
+        mean[..., 2] = wrap_angle(mean[..., 2])
+        return Prediction(mean=mean, std=self.std.of(len(h), lead_times(dt, horizon)), dt=dt)
 
 
 class Stationary:
