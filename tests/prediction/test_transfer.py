@@ -2,9 +2,10 @@
 
 The last two tests score the shipped vehicle model on recorded driving (NGSIM US-101 and the
 held-out vehicles of the authors' CARLA recording); they skip when ``../shared/data`` is absent.
-They guard what the shipped model reaches: no worse than the best yardstick (the earlier model
-was 14 % worse than CV on US-101 and 23 % worse than CTRV on CARLA). Issue 15's target, 10 %
-better, is not reached yet; ``scripts/bench_prediction.py`` prints how far off it is.
+They guard what the shipped model reaches: at least 5 % under the better of CV and CTRV (it is
+8.3 % under CV on US-101 and 8.9 % under CTRV on CARLA; the first model was 14 % and 23 % worse).
+Issue 15's target, 10 % under, is not reached yet; ``scripts/bench_prediction.py`` prints how far
+off it is.
 """
 
 from __future__ import annotations
@@ -152,15 +153,15 @@ def _fde(name: str, windows: np.ndarray) -> float:
 
 
 @pytest.mark.skipif(not real_files(), reason="needs ../shared/data/real/ (NGSIM US-101)")
-def test_shipped_igpr_is_no_worse_than_constant_velocity_on_people_s_driving() -> None:
+def test_shipped_igpr_beats_constant_velocity_on_people_s_driving() -> None:
     w = recorded_windows(real_files())
     assert len(w) > 400
-    assert _fde("igpr", w) <= _fde("cv", w)
+    assert _fde("igpr", w) <= 0.95 * min(_fde("cv", w), _fde("ctrv", w))
 
 
 @pytest.mark.skipif(carla_windows(range(1)) is None,
                     reason="needs ../shared/data/udmc_upstream/sv_history.npy")
-def test_shipped_igpr_is_no_worse_than_the_yardsticks_on_held_out_carla_vehicles() -> None:
+def test_shipped_igpr_beats_the_yardsticks_on_held_out_carla_vehicles() -> None:
     w = carla_windows(CARLA_CHECK_VEHICLES)
     assert w is not None
-    assert _fde("igpr", w) <= min(_fde("cv", w), _fde("ctrv", w))
+    assert _fde("igpr", w) <= 0.95 * min(_fde("cv", w), _fde("ctrv", w))
