@@ -2,10 +2,10 @@
 
 The last two tests score the shipped vehicle model on recorded driving (NGSIM US-101 and the
 held-out vehicles of the authors' CARLA recording); they skip when ``../shared/data`` is absent.
-They guard what the shipped model reaches: at least 5 % under the better of CV and CTRV (it is
-8.3 % under CV on US-101 and 8.9 % under CTRV on CARLA; the first model was 14 % and 23 % worse).
-Issue 15's target, 10 % under, is not reached yet; ``scripts/bench_prediction.py`` prints how far
-off it is.
+They guard, with a margin, what the shipped model reaches: at least 5 % under the better of CV
+and CTRV (it is 10.1 % under CV on US-101 and 11.1 % under CTRV on CARLA; the first model was 14 %
+and 23 % worse). Issue 15's target is 10 % under; ``scripts/bench_prediction.py`` prints where it
+stands.
 """
 
 from __future__ import annotations
