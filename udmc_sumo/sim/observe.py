@@ -27,6 +27,7 @@ from udmc_sumo.sim.convert import (
 )
 from udmc_sumo.sim.ego import EGO_ID
 from udmc_sumo.sim.ego_shadow import SHADOW_ID
+from udmc_sumo.sim.route_lights import RouteLights
 
 if TYPE_CHECKING:
     from udmc_sumo.maps.network import RoadNetwork
@@ -62,6 +63,7 @@ class Observer:
         self.config = config
         self._hist: dict[str, deque[np.ndarray]] = {}
         self._stop_lines = {(s.tls_id, s.link_index): s for s in network.stop_lines}
+        self._route_lights = RouteLights(network, route.edges)
         self._subscribed = False
         # Episode time starts when the ego is on the road (the step after its insertion).
         self._step0 = session.step_count
@@ -85,7 +87,7 @@ class Observer:
             ego=ego,
             agents=agents,
             far_vehicles=far,
-            lights=self._lights(),
+            lights=self._lights(ego),
             lane=self._lane_context(ego),
             route_progress=float(self.session.api.vehicle.getDistance(EGO_ID)),
             distance_to_goal=self.distance_to_goal(ego),
@@ -170,20 +172,39 @@ class Observer:
                      lane_id=str(v.get(tc.VAR_LANE_ID, "")),
                      z=float(v.get(tc.VAR_POSITION3D, (0.0, 0.0, 0.0))[2]))  # type: ignore[index]
 
-    def _lights(self) -> tuple[TrafficLight, ...]:
+    def _lights(self, ego: np.ndarray) -> tuple[TrafficLight, ...]:
+        """SUMO's next lights along its route; inside a junction where SUMO cut that route to
+        another link's lanes, also the lights ahead on the ego's own route (``RouteLights``)."""
         api = self.session.api
         out = []
         for tls_id, link_index, dist, state in api.vehicle.getNextTLS(EGO_ID):
             if dist > self.config.lights_ahead:
                 break
-            sl = self._stop_lines.get((tls_id, link_index))
-            pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
-                    else np.full(3, np.nan))
-            out.append(TrafficLight(tls_id=tls_id, link_index=int(link_index),
-                                    state=light_state_from_sumo(state), distance=float(dist),
-                                    stop_line=pose, link_states=link_states_from_sumo(
-                                        api.trafficlight.getRedYellowGreenState(tls_id))))
-        return tuple(out)
+            out.append(self._light(tls_id, int(link_index), float(dist), state))
+        lane = api.vehicle.getLaneID(EGO_ID)
+        edge = self.network.lanes[lane].edge_id if lane in self.network.lanes else ""
+        self._route_lights.update(edge)
+        in_junction = not lane or lane.startswith(":")
+        sumo_route = api.vehicle.getRoute(EGO_ID)
+        if not in_junction or (sumo_route and sumo_route[-1] == self.route.edges[-1]):
+            return tuple(out)
+        yaw, half = float(ego[2]), 0.5 * self.ego.params.length
+        front = np.array([ego[0] + half * math.cos(yaw), ego[1] + half * math.sin(yaw)])
+        seen = {tl.tls_id for tl in out if tl.distance > 0.0}
+        for sl, dist in self._route_lights.ahead(front, self.config.lights_ahead):
+            if sl.tls_id not in seen:
+                state = api.trafficlight.getRedYellowGreenState(sl.tls_id)[sl.link_index]
+                out.append(self._light(sl.tls_id, sl.link_index, dist, state))
+        return tuple(sorted(out, key=lambda tl: tl.distance))
+
+    def _light(self, tls_id: str, link_index: int, dist: float, state: str) -> TrafficLight:
+        sl = self._stop_lines.get((tls_id, link_index))
+        pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
+                else np.full(3, np.nan))
+        return TrafficLight(tls_id=tls_id, link_index=link_index,
+                            state=light_state_from_sumo(state), distance=dist, stop_line=pose,
+                            link_states=link_states_from_sumo(
+                                self.session.api.trafficlight.getRedYellowGreenState(tls_id)))
 
     def _lane_context(self, ego: np.ndarray) -> LaneContext | None:
         api = self.session.api
