@@ -30,6 +30,7 @@ from udmc_sumo.prediction import make_predictor  # noqa: E402
 from udmc_sumo.prediction.augment import TrackerNoise, add_tracker_noise  # noqa: E402
 from udmc_sumo.prediction.base import PredictionKind  # noqa: E402
 from udmc_sumo.prediction.data import ade_fde, calibration, split_windows  # noqa: E402
+from udmc_sumo.prediction.features import BASES  # noqa: E402
 from udmc_sumo.prediction.igpr import MODELS_DIR  # noqa: E402
 from udmc_sumo.prediction.lstm import (  # noqa: E402
     TORCH_HINT,
@@ -51,8 +52,8 @@ def default_data() -> Path:
 def evaluate(kind: str, lstm: LSTMPredictor, windows: np.ndarray, label: str) -> None:
     h, f = split_windows(windows)
     print(f"  {label}: {len(h)} windows")
-    for name, pred in (("lstm", lstm), ("cv", make_predictor("cv", kind)),
-                       ("ctrv", make_predictor("ctrv", kind))):
+    for name, pred in (("lstm", lstm), *((k, make_predictor(k, kind))
+                                         for k in ("cv", "ctrv", "ctra"))):
         p = pred.predict(h)
         ade, fde = ade_fde(p.mean, f)
         c1, c2 = calibration(p.mean, p.std, f)
@@ -80,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="CARLA training-vehicle windows added, as a share of the SUMO ones")
     ap.add_argument("--val-seeds", type=int, nargs="+", default=[3],
                     help="training seeds held out to pick the epoch and to score on")
+    ap.add_argument("--base", default="cv", choices=list(BASES),
+                    help="extrapolation the network corrects (as the IGPR's --base)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -105,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
                               carla_share=args.carla_share if kind == "vehicle" else 0.0,
                               noise=TrackerNoise(args.noise_pos, args.noise_yaw,
                                                  args.noise_speed),
-                              epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed)
+                              epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
+                              base=args.base)
         train, val, info = choose_windows(data, kind, tuple(args.val_seeds), cfg)
         if len(val) > VAL_LIMIT:
             val = val[np.random.default_rng(args.seed).choice(len(val), VAL_LIMIT,

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ import numpy as np
 from udmc_sumo.prediction.augment import TrackerNoise, add_tracker_noise
 from udmc_sumo.prediction.base import DEFAULT_DT, PredictionKind
 from udmc_sumo.prediction.data import ade_fde, split_windows
-from udmc_sumo.prediction.features import targets
+from udmc_sumo.prediction.features import BASES, targets
 from udmc_sumo.prediction.lstm import (
     LSTM_FRAME,
     LSTMModel,
@@ -60,12 +60,16 @@ class LSTMTrainConfig:
     lr: float = 2e-3
     weight_decay: float = 1e-5
     seed: int = 0
+    base: str = LSTM_FRAME.base
+    """Extrapolation the network corrects (``features.BASES``), as the IGPR's ``base``."""
 
     def __post_init__(self) -> None:
         for name in ("n_windows", "epochs", "batch"):
             if getattr(self, name) < 1:
                 raise ValueError(f"LSTMTrainConfig.{name} must be >= 1, got "
                                  f"{getattr(self, name)}")
+        if self.base not in BASES:
+            raise ValueError(f"LSTMTrainConfig.base must be one of {BASES}, got {self.base!r}")
         if self.lr <= 0 or self.weight_decay < 0 or self.carla_share < 0:
             raise ValueError(f"LSTMTrainConfig: bad lr, weight_decay or carla_share: {self}")
 
@@ -114,15 +118,16 @@ def fit_lstm(train: np.ndarray, val: np.ndarray, kind: PredictionKind | str,
     x_raw = sequence_inputs(h0)
     x_mean = x_raw.reshape(-1, x_raw.shape[-1]).mean(axis=0)
     x_scale = np.maximum(x_raw.reshape(-1, x_raw.shape[-1]).std(axis=0), 1e-6)
-    y0 = targets(h0, f0, LSTM_FRAME, DEFAULT_DT)
+    frame = replace(LSTM_FRAME, base=cfg.base)
+    y0 = targets(h0, f0, frame, DEFAULT_DT)
     y_scale = np.maximum(np.sqrt(np.mean(y0**2, axis=0)), 1e-6)  # (horizon, 3), not centred:
-    # a zero output is the bare constant-velocity extrapolation, as the IGPR's prior mean.
+    # a zero output is the bare base extrapolation, as the IGPR's prior mean.
     net = network_class()(cfg.sizes)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
     meta = metadata(kind, cfg.sizes, x_mean, x_scale, y_scale, {
         **(info or {}), "train_config": {k: v for k, v in asdict(cfg).items()},
-        "n_train": len(train)})
+        "n_train": len(train)}, frame=frame)
     val_noisy = add_tracker_noise(val, cfg.noise, np.random.default_rng(cfg.seed + 11))
     best: tuple[float, dict[str, Any]] | None = None
     history: list[dict[str, float]] = []
@@ -132,7 +137,7 @@ def fit_lstm(train: np.ndarray, val: np.ndarray, kind: PredictionKind | str,
         noisy = add_tracker_noise(train, cfg.noise, rng)
         h, f = split_windows(noisy)
         x = torch.from_numpy(((sequence_inputs(h) - x_mean) / x_scale).astype(np.float32))
-        y = torch.from_numpy((targets(h, f, LSTM_FRAME, DEFAULT_DT) / y_scale)
+        y = torch.from_numpy((targets(h, f, frame, DEFAULT_DT) / y_scale)
                              .astype(np.float32))
         order = torch.from_numpy(rng.permutation(len(x)))
         total = 0.0
