@@ -6,8 +6,11 @@ split, never the NGSIM US-101 tracks; CARLA vehicles 0-49 only), the same window
 tracker noise, seeds ``--val-seeds`` held out to pick the epoch and to score against CV and CTRV.
 Needs PyTorch (``pip install torch==2.13.0``, the CPU wheel).
 
-    # the shipped models (about 10 min on a loaded 2-core machine, one thread):
-    python scripts/train_lstm.py --val-seeds 3 --carla-share 0.4 \
+    # the shipped models (the vehicle one in about 4 min on a loaded 2-core machine, one
+    # thread; the pedestrian one is from before --base, on constant velocity):
+    python scripts/train_lstm.py --kinds vehicle --val-seeds 3 --carla-share 0.4 \
+        --noise-pos 0.02 --noise-yaw 0.01 --noise-speed 0.1 --base ctra
+    python scripts/train_lstm.py --kinds pedestrian --val-seeds 3 \
         --noise-pos 0.02 --noise-yaw 0.01 --noise-speed 0.1
     python scripts/train_lstm.py --val-seeds 3 --out /tmp/m --epochs 5   # a quick experiment
 """
