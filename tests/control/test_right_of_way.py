@@ -117,6 +117,28 @@ def test_the_ego_does_not_wait_for_ever_or_where_it_cannot_stop(sig_inter) -> No
     assert not waits(entry - 6.6, 4.4, margin=2.0)
 
 
+def test_a_wait_is_not_let_go_because_the_ego_rolled_on_towards_it(sig_inter) -> None:
+    """Town01 seed-3500 route 7: waiting for an oncoming car, the ego rolled on under the soft
+    TL field to 5.2 m/s 3 m before the entry; max_decel's commitment test let the wait go, and
+    it turned in front of the car."""
+    net, _path, points = sig_inter
+    entry = points[0].entry_s
+    xy, yaw = before_the_junction(net, "-2#1_0", 30.0)
+    oncoming, green, half = car("near", "-2#1_0", xy, yaw, 11.0), light("G" * 16), 2.4
+    s0, v0 = entry - half - 3.0, 5.2  # 5.2^2 / (2 * 3 m): 4.5 m/s^2, over max_decel
+
+    def waits(holding):
+        return must_yield(points, [oncoming], [green], net, s0, v0, half, 6.9,
+                          holding=holding) is not None
+
+    assert not waits(None)  # not waiting yet: committed, as before
+    assert waits(entry)  # already waiting there: it can still stop (hold_decel 7 m/s^2)
+    assert not waits(entry - 50.0)  # a wait at another entry does not count
+    # Too fast even for hold_decel (8 m/s needs 10.7 m/s^2): it goes on.
+    assert must_yield(points, [oncoming], [green], net, s0, 8.0, half, 6.9,
+                      holding=entry) is None
+
+
 def test_crossing_time() -> None:
     assert crossing_time(0.0, 5.0, 10.0, 2.0) == 0.0
     assert crossing_time(20.0, 10.0, 10.0, 2.0) == pytest.approx(2.0)

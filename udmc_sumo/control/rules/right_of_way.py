@@ -12,7 +12,8 @@ lanes over its speed) and when the ego itself would have crossed it (acceleratin
 junction's curve speed). A foe that arrives before the ego has cleared the junction plus
 ``gap_s`` makes the ego stop at the junction entry; the Driver turns that into the TL field and
 a reference stop, as for a red light. Once the ego cannot stop before the entry with
-``max_decel`` it is committed and goes on.
+``max_decel`` it is committed and goes on; once it waits, only when it cannot stop with
+``hold_decel`` (the wait is not let go because the ego rolled on towards it).
 
 Which foes are coming: none whose signal is red (every link's light state is in the
 Observation), nor one braking to a stop before the junction. A moving foe arrives at its speed.
@@ -57,7 +58,13 @@ class RightOfWayConfig:
     foe_accel: float = 2.6
     """A standing foe's acceleration when it starts (SUMO's default car) [m/s^2]."""
     max_decel: float = 4.0
-    """The ego yields only while it can stop before the entry with this [m/s^2]."""
+    """The ego starts to yield only while it can stop before the entry with this [m/s^2]."""
+    hold_decel: float = 7.0
+    """Once it waits at an entry, it lets the wait go as committed only when it cannot stop
+    before the entry even with this [m/s^2]: the TL field brakes softly, and an ego that
+    rolled on towards the entry was let go by ``max_decel``'s test in front of the very foe it
+    waited for (Town01 seed-3500 route 7: at 5.2 m/s, 3 m before the entry, into a car at
+    11.5 m/s)."""
     decide_margin_m: float = 15.0
     """The ego starts deciding this far before its stopping distance at ``max_decel`` / 2."""
     standing_patience_s: float = 4.0
@@ -66,7 +73,7 @@ class RightOfWayConfig:
 
     def __post_init__(self) -> None:
         check_positive(self, ("gap_s", "accel", "a_lat_max", "upstream_m", "max_decel",
-                              "foe_accel", "standing_patience_s"),
+                              "hold_decel", "foe_accel", "standing_patience_s"),
                        ("min_speed", "decide_margin_m"))
 
 
@@ -168,11 +175,13 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
                half_length: float, target_speed: float,
                config: RightOfWayConfig = RightOfWayConfig(), *, stop_margin: float = 0.0,
                standing_for: Callable[[str], float] = lambda agent_id: 0.0,
-               ) -> YieldPoint | None:
+               holding: float | None = None) -> YieldPoint | None:
     """The junction the ego must wait at now, if any (only the next one ahead is judged).
 
     ``stop_margin``: the ego would stop its front this far before the entry [m];
-    ``standing_for(agent_id)``: how long that vehicle has stood [s].
+    ``standing_for(agent_id)``: how long that vehicle has stood [s]; ``holding``: the entry
+    [m] the ego was told to wait at in the step before, whose commitment test uses
+    ``hold_decel``.
     """
     front = s0 + half_length
     nxt = next((p for p in points if p.entry_s > front), None)
@@ -181,7 +190,8 @@ def must_yield(points: Iterable[YieldPoint], vehicles: Iterable[Agent],
     dist = nxt.entry_s - front
     if dist > v0 * v0 / config.max_decel + config.decide_margin_m:
         return None  # too far to decide yet
-    if v0 * v0 > 2.0 * config.max_decel * max(dist - stop_margin, 0.0):
+    decel = config.hold_decel if holding == nxt.entry_s else config.max_decel
+    if v0 * v0 > 2.0 * decel * max(dist - stop_margin, 0.0):
         # Committed: it cannot stop where it would wait (the light turned green just before
         # the line, say). Braking anyway left it across the entry, steered off its lane.
         return None
@@ -234,6 +244,7 @@ class JunctionYield:
         self.config, self.network = config, network
         self.points = yield_points(path, network, config)
         self._standing_since: dict[str, float] = {}
+        self._waiting_at: float | None = None
 
     def wait_at(self, time_s: float, vehicles: tuple[Agent, ...], lights: Iterable[TrafficLight],
                 s0: float, v0: float, half_length: float, target_speed: float,
@@ -250,5 +261,7 @@ class JunctionYield:
                 standing.setdefault(a.id, time_s)
         point = must_yield(self.points, vehicles, lights, self.network, s0, v0, half_length,
                            target_speed, cfg, stop_margin=stop_margin,
-                           standing_for=lambda i: time_s - standing.get(i, time_s))
-        return None if point is None else point.entry_s
+                           standing_for=lambda i: time_s - standing.get(i, time_s),
+                           holding=self._waiting_at)
+        self._waiting_at = None if point is None else point.entry_s
+        return self._waiting_at
