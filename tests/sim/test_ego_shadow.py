@@ -15,13 +15,7 @@ from udmc_sumo.maps.lane import Lane
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.routing import plan_route
 from udmc_sumo.sim.ego import EGO_ID, Ego
-from udmc_sumo.sim.ego_shadow import (
-    MIN_DEPTH,
-    SHADOW_ID,
-    EgoShadow,
-    body_corners,
-    shadow_point,
-)
+from udmc_sumo.sim.ego_shadow import MIN_DEPTH, SHADOW_ID, body_corners, shadow_point
 from udmc_sumo.sim.session import SessionConfig, SumoSession
 from udmc_sumo.sumo_install import sumo_binary
 from udmc_sumo.vehicle import VehicleParams
@@ -76,36 +70,10 @@ def test_across_a_lane_edge_the_shadow_stands_inside_the_other_lane(lanes) -> No
     assert lane == "e_0"
 
 
-def test_the_shadow_goes_once_the_body_has_left_the_lane_or_its_end(lanes) -> None:
+def test_the_shadow_goes_once_the_body_has_left_the_lane_or_past_its_end(lanes) -> None:
     assert _shadow(lanes, 2.6) is None  # right side 1.7 m left of e_1's centre: out of it
     end = lanes[1].position(lanes[1].length)[0]
-    # Front past the lanes' end, rear still in e_1 (Town04 seed-3500 route 3: a SUMO car
-    # changed into the lane the ego's rear stood in): the shadow stands at e_1's end.
-    lane, point = _shadow(lanes, 2.1, x=end - 1.0)
-    assert lane == "e_1" and point[0] == pytest.approx(end)
-    assert _shadow(lanes, 2.1, x=end + 2.4) is None  # the whole body past the end
-
-
-def test_from_a_junction_lane_the_lanes_beside_the_last_normal_lane_count(
-        tmp_path: Path) -> None:
-    """A junction lane has no neighbours of its own; the ego's rear may still stand beside the
-    lane it came from (Town04 seed-3500 route 3: the front on ``:43.35_0_1``)."""
-    (tmp_path / "n.nod.xml").write_text(
-        '<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0" type="priority"/>'
-        '<node id="c" x="600" y="0"/></nodes>')
-    (tmp_path / "n.edg.xml").write_text(
-        '<edges><edge id="e" from="a" to="b" numLanes="3" speed="20"/>'
-        '<edge id="f" from="b" to="c" numLanes="3" speed="20"/></edges>')
-    net = tmp_path / "n.net.xml"
-    subprocess.run([str(sumo_binary("netconvert")), "-n", str(tmp_path / "n.nod.xml"),
-                    "-e", str(tmp_path / "n.edg.xml"), "-o", str(net), "--no-warnings",
-                    "--junctions.corner-detail", "0"], check=True, capture_output=True)
-    network = RoadNetwork.load(net)
-    internal = next(lid for lid, ln in network.lanes.items() if ln.is_internal)
-    shadow = EgoShadow(None, "ego_type", network)  # type: ignore[arg-type]
-    assert shadow.lanes_around(internal) == []  # no normal lane seen yet
-    assert [ln.id for ln in shadow.lanes_around("e_1")] == ["e_0", "e_1", "e_2"]
-    assert [ln.id for ln in shadow.lanes_around(internal)] == ["e_0", "e_1", "e_2"]
+    assert _shadow(lanes, 2.1, x=end - 1.0) is None  # its front past the lanes' end
 
 
 def test_a_turned_body_counts_by_its_corners(lanes) -> None:

@@ -50,19 +50,14 @@ def shadow_point(lanes: list[Lane], front: np.ndarray, corners: np.ndarray
                  ) -> tuple[Lane, np.ndarray] | None:
     """Among side-by-side ``lanes``, the one the ego's body overlaps besides the lane its
     ``front`` is nearest (where SUMO maps it), and where on it the shadow's front goes; ``None``
-    when the body is on one lane only.
-
-    Along the lane the body counts by its corners, not by its front: with the front past the
-    lanes' end (on the next edge, or in a junction) the rear may still stand in the lane it is
-    leaving, and SUMO's cars changed into that lane onto it (Town04 seed-3500 route 3). The
-    shadow's front then stands at the lane's end."""
+    when the body is on one lane only."""
     found = []
     for lane in lanes:
         s, r = lane.local_coordinates_many(np.vstack([front[None, :], corners]))
         half = 0.5 * lane.width
         overlaps = (r[1:].min() < half - MIN_DEPTH and r[1:].max() > -half + MIN_DEPTH
-                    and s[1:].max() > 0.0 and s[1:].min() < lane.length)
-        found.append((abs(r[0]), overlaps, lane, float(np.clip(s[0], 0.0, lane.length)), r[0]))
+                    and 0.0 < s[0] < lane.length)
+        found.append((abs(r[0]), overlaps, lane, s[0], r[0]))
     if not found:
         return None
     mapped = min(found, key=lambda f: f[0])
@@ -87,17 +82,11 @@ class EgoShadow:
         self.steps = 0
         """Steps the shadow stood beside the ego."""
         self._routes: set[str] = set()
-        self._last_normal = ""
 
     def lanes_around(self, lane_id: str) -> list[Lane]:
-        """``lane_id`` and its neighbours on the same edge. For a junction lane, whose
-        neighbours are other links crossing the same space, those of the last normal lane the
-        ego was on: its rear may still be there."""
+        """``lane_id`` and its neighbours on the same edge (none for a junction lane, whose
+        neighbours are other links crossing the same space)."""
         lane = self.network.lanes.get(lane_id)
-        if lane is not None and lane.is_internal:
-            lane = self.network.lanes.get(self._last_normal)
-        elif lane is not None:
-            self._last_normal = lane.id
         if lane is None or lane.is_internal:
             return []
         out = [nb for nb in (self.network.right_of(lane), lane, self.network.left_of(lane))
