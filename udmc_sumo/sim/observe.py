@@ -184,27 +184,31 @@ class Observer:
         lane = api.vehicle.getLaneID(EGO_ID)
         edge = self.network.lanes[lane].edge_id if lane in self.network.lanes else ""
         self._route_lights.update(edge)
-        in_junction = not lane or lane.startswith(":")
+        if lane and not lane.startswith(":"):
+            return tuple(out)  # on a road: SUMO's route starts where the ego is
         sumo_route = api.vehicle.getRoute(EGO_ID)
-        if not in_junction or (sumo_route and sumo_route[-1] == self.route.edges[-1]):
+        if sumo_route and sumo_route[-1] == self.route.edges[-1]:
             return tuple(out)
         yaw, half = float(ego[2]), 0.5 * self.ego.params.length
         front = np.array([ego[0] + half * math.cos(yaw), ego[1] + half * math.sin(yaw)])
         seen = {tl.tls_id for tl in out if tl.distance > 0.0}
         for sl, dist in self._route_lights.ahead(front, self.config.lights_ahead):
             if sl.tls_id not in seen:
-                state = api.trafficlight.getRedYellowGreenState(sl.tls_id)[sl.link_index]
-                out.append(self._light(sl.tls_id, sl.link_index, dist, state))
+                out.append(self._light(sl.tls_id, sl.link_index, dist))
         return tuple(sorted(out, key=lambda tl: tl.distance))
 
-    def _light(self, tls_id: str, link_index: int, dist: float, state: str) -> TrafficLight:
+    def _light(self, tls_id: str, link_index: int, dist: float, state: str | None = None
+               ) -> TrafficLight:
+        """One light as the Observation has it; ``state`` (SUMO's letter) defaults to the
+        link's in the signal's state string."""
         sl = self._stop_lines.get((tls_id, link_index))
         pose = (np.array([sl.xy[0], sl.xy[1], sl.heading]) if sl is not None
                 else np.full(3, np.nan))
+        signals = self.session.api.trafficlight.getRedYellowGreenState(tls_id)
         return TrafficLight(tls_id=tls_id, link_index=link_index,
-                            state=light_state_from_sumo(state), distance=dist, stop_line=pose,
-                            link_states=link_states_from_sumo(
-                                self.session.api.trafficlight.getRedYellowGreenState(tls_id)))
+                            state=light_state_from_sumo(state or signals[link_index]),
+                            distance=dist, stop_line=pose,
+                            link_states=link_states_from_sumo(signals))
 
     def _lane_context(self, ego: np.ndarray) -> LaneContext | None:
         api = self.session.api

@@ -66,8 +66,9 @@ class RouteLights:
                 d = math.hypot(dx, dy)
                 if best is None or d < best[1]:
                     best = (sl, d)
-            if best is not None and best[1] <= reach:
-                out.append(best)
-            if best is not None and best[1] > reach:
+            if best is None:
+                continue
+            if best[1] > reach:
                 break
+            out.append(best)
         return out
