@@ -77,6 +77,7 @@ from udmc_sumo.prediction.training import (  # noqa: E402
     sklearn_reference,
 )
 from udmc_sumo.prediction.transfer_gate import (  # noqa: E402
+    GroupScore,
     group_scores,
     passing_groups,
     without_groups,
@@ -149,11 +150,6 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
         choice = choose_inducing(X, final, Xq, sizes=tuple(
             m for m in INDUCING_SIZES if m <= args.max_inducing), tolerance=args.std_tolerance)
         idx = choice.indices
-        if g not in args.mean_groups:
-            # The group's mean stays the base extrapolation: its learned correction did not
-            # survive the transfer checks (see the module docstring); its variance still is
-            # the GP's, which needs no alpha.
-            final = replace(final, alpha=np.zeros_like(final.alpha))
         fits[g] = final
         print(f"  {g:>3}: lml subset {first.lml:9.1f} (n={len(sub)}, {args.restarts} restarts), "
               f"full {final.lml:9.1f}; {final.kernel_repr}; {len(idx)} inducing points (std vs "
@@ -186,8 +182,11 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     path = save_model(args.out / f"{kind}.npz", arrays)
     print(f"  wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
     check_against_sklearn(path, X, fits, data, sel & ~val_mask, args.seed)
-    if args.gate:
-        path = gate(path, arrays, info, validation_sets(kind, data, val_mask, noise, args))
+    scores = (gate_scores(path, validation_sets(kind, data, val_mask, noise, args))
+              if args.gate else None)
+    keep = [g for g in args.mean_groups if scores is None or g in passing_groups(scores)]
+    if keep != list(GROUPS):
+        path = keep_means(path, arrays, info, keep, scores)
     if kind == "vehicle" and args.carla_val_vehicles:
         cv_w = carla_windows(carla_val_vehicles(args), stride=5)
         if cv_w is not None:
@@ -221,23 +220,28 @@ def validation_sets(kind: str, data: dict[str, np.ndarray], val_mask: np.ndarray
     return sets
 
 
-def gate(path: Path, arrays: dict[str, np.ndarray], info: dict,
-         sets: dict[str, np.ndarray]) -> Path:
-    """The transfer gate (``prediction/transfer_gate.py``): keep a group's learned mean only
-    where it clearly lowers the error on every validation set; rewrite the model without the
-    others."""
+def gate_scores(path: Path, sets: dict[str, np.ndarray]) -> list[GroupScore]:
+    """The transfer gate's scores (``prediction/transfer_gate.py``), printed."""
     scores = group_scores(load_model(path), sets)
     print("  transfer gate (error of the base, then with the group's learned correction):")
     for s in scores:
         print(f"    {s.group:>3} on {s.set_name}: {s.base:.4f} -> {s.learned:.4f} (se "
               f"{s.se:.4f}) {'helps' if s.helps else 'no clear gain'}")
-    keep = [g for g in passing_groups(scores) if g in info["mean_groups"]]
+    return scores
+
+
+def keep_means(path: Path, arrays: dict[str, np.ndarray], info: dict, keep: list[str],
+               scores: list[GroupScore] | None) -> Path:
+    """Rewrite the model with a learned mean only for the groups in ``keep`` (``--mean-groups``
+    and, with ``--gate``, those that passed it): the others' mean is the base extrapolation,
+    their variance still the GP's, which needs no alpha."""
     dropped = [g for g in GROUPS if g not in keep]
     print(f"  learned means kept: {', '.join(keep) or 'none'}; base mean for: "
-          f"{', '.join(dropped) or 'none'}")
-    info = info | {"mean_groups": keep, "transfer_gate": [
-        {"group": s.group, "set": s.set_name, "base": s.base, "learned": s.learned, "se": s.se}
-        for s in scores]}
+          f"{', '.join(dropped)}")
+    info = info | {"mean_groups": keep}
+    if scores is not None:
+        info["transfer_gate"] = [{"group": s.group, "set": s.set_name, "base": s.base,
+                                  "learned": s.learned, "se": s.se} for s in scores]
     out = without_groups(arrays, dropped) | {"info": np.array(json.dumps(info))}
     return save_model(path, out)
 

@@ -255,8 +255,12 @@ class IGPRPredictor:
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
                 horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
         m = self.model
-        return residual_prediction("IGPR", histories, dt, horizon, m.dt, m.horizon, m.features,
-                                   lambda h: m.predict_local(m.inputs(h), horizon, with_std))
+        # Without a learned mean a mean-only query reads no inputs: skip computing them.
+        needs_inputs = with_std or m.learns_mean
+        return residual_prediction(
+            "IGPR", histories, dt, horizon, m.dt, m.horizon, m.features,
+            lambda h: m.predict_local(m.inputs(h) if needs_inputs else np.zeros((len(h), 0)),
+                                      horizon, with_std))
 
 
 # -- loading and checking ---------------------------------------------------------------------
