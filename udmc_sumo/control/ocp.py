@@ -24,6 +24,7 @@ import numpy as np
 from udmc_sumo.checks import check_choice, check_positive, check_range
 from udmc_sumo.control import solver_cache
 from udmc_sumo.control.actuators import applied_rollout, lag_factor, lagged
+from udmc_sumo.control.buffered_call import BufferedCall
 from udmc_sumo.control.cost import active_terms, make_stage
 from udmc_sumo.control.param_layout import ParamLayout
 from udmc_sumo.control.potentials.config import PotentialConfig
@@ -228,6 +229,7 @@ class UdmcOcp:
         cached = solver_cache.obtain(key, c.codegen, self._symbolic_solvers,
                                      retry_fallback=lambda: self._retry_solver({}))
         self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
+        self._calls: dict[int, tuple[Any, BufferedCall]] = {}
         self.compiled = cached.compiled
 
     def _identity(self) -> tuple[str, ...]:
@@ -392,13 +394,13 @@ class UdmcOcp:
             sol, success, retry_status, more = self._run(self._retry, args)
             status, iters = f"fatrop: {status}; ipopt: {retry_status}", iters + more
         solve_ms = (time.perf_counter() - t0) * 1e3
-        w = np.asarray(sol["x"]).ravel()
-        terms = np.asarray(self._terms(w, params)).ravel()
+        w = sol["x"]
+        terms = self._evaluate_terms(w, params)
         return OcpResult(
             u=w[self._iu], x=w[self._ix], success=success, status=status,
-            iterations=iters, solve_ms=solve_ms, cost=float(sol["f"]),
+            iterations=iters, solve_ms=solve_ms, cost=float(sol["f"][0]),
             terms={t.name: float(v) for t, v in zip(self.terms, terms, strict=True)},
-            lam_g=np.asarray(sol["lam_g"]).ravel(),
+            lam_g=sol["lam_g"],
         )
 
     def term_values(self, params: np.ndarray, x: np.ndarray, u: np.ndarray,
@@ -408,18 +410,32 @@ class UdmcOcp:
         w = np.zeros(self.nw)
         w[self._ix], w[self._iu] = x, u
         w[self._ia] = np.vstack([np.zeros((1, NU)) if u_prev is None else u_prev[None, :], u])
-        values = np.asarray(self._terms(w, params)).ravel()
+        values = self._evaluate_terms(w, params)
         return {t.name: float(v) for t, v in zip(self.terms, values, strict=True)}
 
-    @staticmethod
-    def _run(solver: ca.Function, args: dict[str, Any], rti: bool = False
-             ) -> tuple[dict, bool, str, int]:
-        sol = solver(**args)
-        stats = solver.stats()
+    def _call(self, function: ca.Function | solver_cache.LazyFunction) -> BufferedCall:
+        """``function``'s buffered call, made on its first use (a retry is read then)."""
+        known = self._calls.get(id(function))
+        if known is None:
+            real = function.function() if isinstance(function, solver_cache.LazyFunction) \
+                else function
+            # The object is kept beside its call, so its id cannot be reused meanwhile.
+            known = self._calls[id(function)] = (function, BufferedCall(real))
+        return known[1]
+
+    def _evaluate_terms(self, w: np.ndarray, params: np.ndarray) -> np.ndarray:
+        call = self._call(self._terms)
+        return call(w, params)[call.names_out[0]]
+
+    def _run(self, solver: ca.Function | solver_cache.LazyFunction, args: dict[str, Any],
+             rti: bool = False) -> tuple[dict[str, np.ndarray], bool, str, int]:
+        call = self._call(solver)
+        sol = call(**args)
+        stats = call.stats()
         status = str(stats.get("return_status", stats.get("success", "")))
         success = (bool(stats.get("success", False)) or status in _IPOPT_SUCCESS
                    or (rti and status == _RTI_DONE))
-        if not np.all(np.isfinite(np.asarray(sol["x"]))):
+        if not np.all(np.isfinite(sol["x"])):
             success, status = False, f"{status} (non-finite solution)"
         return sol, success, status, int(stats.get("iter_count", 0))
 

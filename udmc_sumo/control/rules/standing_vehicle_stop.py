@@ -126,6 +126,7 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
     front = s0 + half_length
     best: float | None = None
     here = path.position(s0)
+    near: list[tuple[Agent, bool, float]] = []
     for a in vehicles:
         crossing = (config.max_speed <= a.speed < config.crossing_max_speed
                     and a.lane_id.startswith(":"))
@@ -136,7 +137,13 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
             reach += a.speed * config.crossing_time
         if math.dist(a.pose[:2], here) > half_length + config.lookahead + reach:
             continue  # cheap: in a jam most standing cars are far off the path ahead
-        sc, dc = path.local_coordinates(a.pose[:2], s_hint=s0, window=config.lookahead)
+        near.append((a, crossing, reach))
+    if not near:
+        return None
+    s_centres, d_centres = path.local_coordinates_many(
+        np.array([a.pose[:2] for a, _, _ in near]), s_hint=s0, window=config.lookahead)
+    for (a, crossing, reach), sc, dc in zip(near, s_centres.tolist(), d_centres.tolist(),
+                                            strict=True):
         if abs(dc) > corridor + reach and math.dist(a.pose[:2], path.position(sc)) \
                 > corridor + reach:
             continue
@@ -146,14 +153,19 @@ def standing_vehicle_line(path: ReferencePath, vehicles: Iterable[Agent], s0: fl
         if not crossing and _leader_like(path, a, sc, dc) \
                 and _passable(path, network, s0, sc, queue_end_s):
             continue
-        for xy in _swept_outline(a, config) if crossing else outline(a):
-            sp, _ = path.local_coordinates(xy, s_hint=s0, window=config.lookahead)
-            if not front < sp <= front + config.lookahead or (best is not None and sp >= best):
-                continue
-            # The distance to the path point, not the lateral coordinate: a point beyond the
-            # search window projects onto its end with any lateral coordinate.
-            if math.dist(xy, path.position(sp)) < corridor:
-                best = sp
+        points = _swept_outline(a, config) if crossing else outline(a)
+        s_points, _ = path.local_coordinates_many(points, s_hint=s0, window=config.lookahead)
+        ahead = (front < s_points) & (s_points <= front + config.lookahead)
+        if best is not None:
+            ahead &= s_points < best
+        if not ahead.any():
+            continue
+        # The distance to the path point, not the lateral coordinate: a point beyond the
+        # search window projects onto its end with any lateral coordinate.
+        gap = points[ahead] - path.position(s_points[ahead])
+        inside = np.hypot(gap[:, 0], gap[:, 1]) < corridor
+        if inside.any():
+            best = float(s_points[ahead][inside].min())
     if best is None:
         return None
     line_s = best - config.gap
