@@ -107,6 +107,11 @@ def test_a_gated_group_predicts_the_base_and_keeps_its_std(tmp_path: Path) -> No
     fast, nan_std = none.predict_local(Z, with_std=False)
     np.testing.assert_allclose(fast, 0.0, atol=1e-12)
     assert np.isnan(nan_std).all()
+    # With no learned mean the kernel row is computed to the inducing points alone: the same
+    # std as from the whole row.
+    mean2, std2 = none.predict_local(Z)
+    np.testing.assert_allclose(mean2, 0.0, atol=1e-12)
+    np.testing.assert_allclose(std2, std0, rtol=1e-12)
     with pytest.raises(ValueError, match="unknown output group"):
         without_groups(arrays, ["speed"])
 

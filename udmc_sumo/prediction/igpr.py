@@ -177,6 +177,9 @@ class IGPRModel:
         # A group the transfer gate dropped has alpha = 0: its mean is the prior mean, and a
         # query that wants means only needs no kernel row at all.
         self.learns_mean = bool(any(np.any(g.alpha_y != 0) for g in groups))
+        self._variance_columns = max(
+            [len(g.inducing) for g in groups]
+            + ([self._shrink_P.shape[1]] if self._shrink_P is not None else []))
 
     @property
     def n_train(self) -> int:
@@ -200,12 +203,19 @@ class IGPRModel:
         Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
         Zaug = np.concatenate([Zl, np.ones((3, n, 1)),
                                -0.5 * np.einsum("gij,gij->gi", Zl, Zl)[:, :, None]], axis=2)
-        K = np.matmul(Zaug, self._XT)  # (3, n, N): log of the kernel row
+        # Without a learned mean (alpha = 0) only the kernel row to the inducing points, which
+        # come first, enters the result: the variance's and the shrink weight's (vehicle
+        # model: 300 of 2550 columns). The linear kernel's rows are kept whole.
+        cols = self.n_train if self.learns_mean or self.uses_linear else self._variance_columns
+        K = np.matmul(Zaug, self._XT[:, :, :cols])  # (3, n, cols): log of the kernel row
         # exp underflows slowly (20x) far into the negatives, as for an agent unlike any
         # training one; below exp(-60) a kernel value is nothing anyway.
         np.maximum(K, _LOG_KERNEL_FLOOR, out=K)
         np.exp(K, out=K)
-        mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
+        if self.learns_mean:
+            mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
+        else:
+            mean = np.repeat(self._y_mean[:, None, :k], n, axis=1)
         lin_rows: list[np.ndarray] = []
         if self.uses_linear:
             lin = Z @ self.X.T
