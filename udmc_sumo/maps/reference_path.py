@@ -64,6 +64,10 @@ class PathConfig:
                         ("smoothing", "min_junction_length"))
 
 
+_LANE_MEMO_SIZE = 512
+"""Positions whose ``lane_at`` a path remembers (then it starts again)."""
+
+
 class ReferencePath:
     """Smoothed global path (paper Sec. III-A-2), built once per episode.
 
@@ -103,7 +107,12 @@ class ReferencePath:
         self.sample_s = np.linspace(0.0, self._length, m)
         self.sample_xy = self._spline(self.sample_s)
         self.sample_curvature = self._curvature(self.sample_s)
-        for arr in (self.knot_s, self.sample_s, self.sample_xy, self.sample_curvature):
+        # The sample polyline's segments, for local_coordinates: start, unit direction, length.
+        seg = self.sample_xy[1:] - self.sample_xy[:-1]
+        self._seg_len = np.maximum(np.hypot(seg[:, 0], seg[:, 1]), 1e-12)
+        self._seg_dir = seg / self._seg_len[:, None]
+        for arr in (self.knot_s, self.sample_s, self.sample_xy, self.sample_curvature,
+                    self._seg_len, self._seg_dir):
             arr.setflags(write=False)
         self._knot_lanes = [w.lane for w in wps]
         self.lane_change_spans: tuple[tuple[float, float], ...] = tuple(
@@ -117,6 +126,10 @@ class ReferencePath:
         self.junction_spans: tuple[tuple[float, float, int], ...] = self._junctions()
         """(s_entry, s_exit, first knot index) of every run of junction lanes [m]."""
         self._turns: dict[tuple[int, bool, float], int] = {}  # turn of each junction, once
+        # lane_at of recent positions: one Driver step asks for the same few positions several
+        # times (the lane lines, the line relief, the junction approach), between lanes each
+        # answer is two projections.
+        self._lane_memo: dict[float, Lane] = {}
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
@@ -236,10 +249,7 @@ class ReferencePath:
             hi = min(len(ss) - 1, int(np.searchsorted(ss, s_hint + w)) + 1)
             if hi <= lo:
                 lo, hi = max(0, hi - 1), min(len(ss) - 1, lo + 1)
-        a, b = pts[lo:hi], pts[lo + 1:hi + 1]
-        seg = b - a
-        seg_len = np.maximum(np.hypot(seg[:, 0], seg[:, 1]), 1e-12)
-        u = seg / seg_len[:, None]
+        a, seg_len, u = pts[lo:hi], self._seg_len[lo:hi], self._seg_dir[lo:hi]
         v = p[:, None, :] - a[None]  # (m, segments, 2)
         along = np.clip(v[..., 0] * u[:, 0] + v[..., 1] * u[:, 1], 0.0, seg_len)
         foot = a + along[..., None] * u
@@ -255,13 +265,19 @@ class ReferencePath:
         whose centreline is nearer the path point (so during a lane change the lane switches
         where the path crosses the line)."""
         s = float(min(max(s, 0.0), self._length))
+        known = self._lane_memo.get(s)
+        if known is not None:
+            return known
         i = int(np.searchsorted(self.knot_s, s, side="right")) - 1
         i = min(max(i, 0), len(self._knot_lanes) - 2)
         a, b = self._knot_lanes[i], self._knot_lanes[i + 1]
-        if a is b:
-            return a
-        p = self.position(s)
-        return a if a.distance(p) <= b.distance(p) else b
+        if a is not b:
+            p = self.position(s)
+            a = a if a.distance(p) <= b.distance(p) else b
+        if len(self._lane_memo) >= _LANE_MEMO_SIZE:
+            self._lane_memo.clear()
+        self._lane_memo[s] = a
+        return a
 
     def changes_lanes_in(self, s0: float, s1: float) -> bool:
         """Does a lane change of the path overlap ``(s0, s1)`` [m]?"""
