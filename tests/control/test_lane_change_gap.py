@@ -311,3 +311,28 @@ def test_a_car_on_the_second_junction_lane_of_the_target_counts() -> None:
     standing = car(network, ":532_16_0", 0.5, 0.0)
     assert not gap_is_safe(target, network, [standing], ego[:2], 3.0, HALF_LENGTH, CONFIG)
     assert gap_is_safe(target, network, [standing], ego[:2], 0.5, HALF_LENGTH, CONFIG)
+
+
+def test_a_change_not_made_yet_keeps_the_ego_able_to_stop_before_its_lanes_end(ml_acc) -> None:
+    """Town04 seed-4000 route 23: the change waited for a gap at the target speed; the gap
+    closed 7 m before the end at 8 m/s, the ego braked at 6 m/s^2 into the junction and took
+    the wrong link. While the change is pending, the ego's centre must be able to stop where a
+    hold would stop it: ``end_margin`` and half its length before the lane's end."""
+    network, path = ml_acc
+    gate = LaneChangeGate(path, network, CONFIG)
+    source = network.lane("-1_0")
+    ego = ego_at(network, 20.0, 6.0)
+    s0 = path.local_coordinates(ego[:2])[0]
+    stop = gate.must_stop_s(ego, s0, HALF_LENGTH, decel=3.0)
+    held_stop = source.position(source.length - CONFIG.end_margin - HALF_LENGTH)
+    assert stop is not None
+    assert np.linalg.norm(path.position(stop) - np.asarray(held_stop)) < 3.6  # a lane across
+    assert path.local_coordinates(np.asarray(held_stop))[0] == pytest.approx(stop, abs=0.5)
+    # Too fast to stop there at 3 m/s^2 any more: no such stop (the hold takes over as before).
+    fast = ego_at(network, source.length - 15.0, 12.0)
+    assert gate.must_stop_s(fast, path.local_coordinates(fast[:2])[0], HALF_LENGTH, 3.0) is None
+    # Across in the target lane the change is made: nothing to stop for.
+    target = network.lane("-1_1")
+    across = np.array([*target.position(20.0), float(target.heading_at(20.0)), 6.0, 0.0, 0.0])
+    assert gate.must_stop_s(across, path.local_coordinates(across[:2])[0], HALF_LENGTH,
+                            3.0) is None

@@ -271,6 +271,12 @@ class UDMCDriver:
         n, ego = ocp.config.horizon, obs.ego
         values = ocp.neutral_values(ego)
         stop_s = None if stop is None else stop.s
+        if self.lane_gate is not None:
+            # A change not made yet before a lane's end: the ego stays able to stop there.
+            must = self.lane_gate.must_stop_s(ego, pose.s, 0.5 * self.context.vehicle.length,
+                                              cfg.speed_profile.d_max)
+            if must is not None:
+                stop_s = must if stop_s is None else min(stop_s, must)
         s_steps, _ = speed_profile(self.path, pose.s, float(ego[3]), self.context.target_speed,
                                    n=n, dt=self.context.dt, config=cfg.speed_profile,
                                    stop_s=stop_s)

@@ -242,6 +242,28 @@ class LaneChangeGate:
             return None
         return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
 
+    def must_stop_s(self, ego: np.ndarray, s0: float, half_length: float, decel: float
+                    ) -> float | None:
+        """Path position where the ego's centre must be able to stop [m] while a change it
+        has not made is pending on a lane that ends at a junction (``None``: no such change,
+        or the ego can no longer stop there at ``decel`` [m/s^2]).
+
+        A hold stops the ego before its lane's end; a gap that closes late must still find it
+        slow enough to. Driving on at the target speed while the change waited for a gap, the
+        ego was held 7 m before the end at 8 m/s, braked at 6 m/s^2 into the junction and
+        then took the wrong link (Town04, seed-4000 route 23)."""
+        pending = self._pending(ego, s0)
+        if pending is None:
+            return None
+        lane = pending[0]
+        if continuation(self.network, lane) is not None:
+            return None  # a lane-section link: the change may end beyond it
+        end_xy = lane.position(lane.length - self.config.end_margin - half_length)
+        stop, _ = self.path.local_coordinates(np.asarray(end_xy), s_hint=s0,
+                                              window=lane.length + half_length)
+        v0 = float(ego[3])
+        return stop if v0 * v0 <= 2.0 * decel * max(stop - s0, 0.0) else None
+
     def past_end(self, lane: Lane, ego: np.ndarray, half_length: float) -> bool:
         """Is the ego's front (``half_length`` [m] ahead of its centre) past the end of
         ``lane`` at a junction? Not at a lane-section link: the change may end beyond it."""
