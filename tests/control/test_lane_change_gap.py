@@ -226,10 +226,12 @@ def test_while_held_the_line_toward_the_target_lane_is_a_wall(ml_acc) -> None:
     right = [int(np.argmax(np.where(row < 0, row, -np.inf))) for row in free_offset]
     assert [int(kind[i, j]) for i, j in enumerate(right)] == \
         [int(free_kind[i, j]) for i, j in enumerate(right)]  # the other side as it was
-    # The body over the line already: the wall stands 0.3 m beyond it, no push back across.
+    # The body over the line already: the wall stands beyond it as far as the lane's line
+    # stands from a centred ego (1.75 - 0.9 m), no push back across (Town04 seed-4500 route
+    # 25: 0.3 m from the body it threw the ego across its lane into a car in the next one).
     over = np.array([*source.position(30.0, 1.2), ego[2], 5.0, 0.0, 0.0])
     offset, kind = held_lines(network, hold, held, weight, over[:2], 0.9, slots=4)
-    assert offset[0, left[0]] == pytest.approx(1.2 + 0.9 + 0.3, abs=0.02)
+    assert offset[0, left[0]] == pytest.approx(1.2 + 0.5 * source.width, abs=0.02)
     assert kind[0, left[0]] == 2
 
 

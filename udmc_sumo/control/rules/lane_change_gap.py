@@ -369,7 +369,7 @@ def path_from_here(graph: LaneGraph, route: Route, lane: Lane, ego: np.ndarray
 
 
 WALL_MARGIN = 0.3
-"""A held ego's body already over its line keeps this much room to the wall [m]."""
+"""A held ego's body already over its line keeps at least this much room to the wall [m]."""
 
 
 def held_lines(network: RoadNetwork, hold: Hold, ref: np.ndarray, weight: np.ndarray,
@@ -380,13 +380,19 @@ def held_lines(network: RoadNetwork, hold: Hold, ref: np.ndarray, weight: np.nda
     toward the gapless target lane made non-crossable: no gap means no crossing. Over the
     0.5 s horizon F_VE of a leader braking to a stop ahead pushed the held ego round it, over
     the broken line and into the car beside it in the target lane (Town03 seed-2000 route 24).
-    Where the ego's body is over the line already, the wall stands ``WALL_MARGIN`` beyond it:
-    no push back across at full lock (``line_relief``'s lesson), no further either."""
+    Where the ego's body is over the line already, the wall stands beyond it as far as the
+    lane's line stands from a centred ego (at least ``WALL_MARGIN``): no push back across at
+    full lock (``line_relief``'s lesson), no further either."""
     offset, kind = lines_around(network, hold.lane, ref[:, :2], ref[:, 2], slots)
     if hold.toward is None:
         return offset, kind
     sign = 1.0 if hold.toward == "left" else -1.0
-    edge = float(hold.lane.local_coordinates(ego_xy)[1]) + sign * (ego_half_width + WALL_MARGIN)
+    # As far from the body as the lane's own line is from a centred ego, not nearer: F_NR
+    # (eq. 15) there is what it always is, 0.3 m from the body it was 16 times that (a held
+    # ego already over the line was thrown across its lane into a car passing in the next:
+    # Town04 seed-4500 route 25).
+    room = max(WALL_MARGIN, 0.5 * hold.lane.width - ego_half_width)
+    edge = float(hold.lane.local_coordinates(ego_xy)[1]) + sign * (ego_half_width + room)
     for i in np.flatnonzero(weight <= 0.0):
         side = (kind[i] > 0) & (sign * offset[i] > 0.0)
         if not side.any():
