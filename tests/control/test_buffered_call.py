@@ -51,3 +51,17 @@ def test_a_function_with_a_sparse_input_is_called_the_ordinary_way() -> None:
     f = ca.Function("f", [x], [ca.sum1(ca.sum2(x))])
     out = BufferedCall(f)(ca.DM(ca.Sparsity.diag(2), [1.0, 4.0]))
     np.testing.assert_array_equal(out["o0"], [5.0])
+
+
+def test_each_function_gets_one_call_and_a_lazy_one_is_read_on_first_use(tmp_path) -> None:
+    from udmc_sumo.control.buffered_call import BufferedCalls
+    from udmc_sumo.control.solver_cache import LazyFunction
+
+    x = ca.SX.sym("x")
+    f = ca.Function("f", [x], [2 * x])
+    f.save(str(tmp_path / "f.casadi"))
+    lazy = LazyFunction(tmp_path / "f.casadi", fallback=lambda: f)
+    calls = BufferedCalls()
+    assert calls(f) is calls(f)
+    np.testing.assert_array_equal(calls(lazy)(3.0)["o0"], [6.0])
+    assert calls(lazy) is calls(lazy) and calls(lazy) is not calls(f)

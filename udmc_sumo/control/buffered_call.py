@@ -14,6 +14,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from udmc_sumo.control.solver_cache import LazyFunction
+
 
 class BufferedCall:
     """``function(*args, **kwargs)`` on owned arrays; results are returned as fresh 1-D
@@ -60,3 +62,20 @@ class BufferedCall:
     def stats(self) -> dict[str, Any]:
         """The last call's statistics (``Function.stats`` of the memory this call uses)."""
         return self._buffer.stats() if self._buffer is not None else self.function.stats()
+
+
+class BufferedCalls:
+    """The buffered call of each Function an owner evaluates, made on its first use. A
+    ``solver_cache.LazyFunction`` (the IPOPT retry) is read then. Keyed by the object given,
+    which is kept beside its call so that its id cannot be reused meanwhile: a test may swap
+    an OCP's solver for another Function."""
+
+    def __init__(self) -> None:
+        self._calls: dict[int, tuple[Any, BufferedCall]] = {}
+
+    def __call__(self, function: Any) -> BufferedCall:
+        known = self._calls.get(id(function))
+        if known is None:
+            real = function.function() if isinstance(function, LazyFunction) else function
+            known = self._calls[id(function)] = (function, BufferedCall(real))
+        return known[1]

@@ -24,7 +24,7 @@ import numpy as np
 from udmc_sumo.checks import check_choice, check_positive, check_range
 from udmc_sumo.control import solver_cache
 from udmc_sumo.control.actuators import applied_rollout, lag_factor, lagged
-from udmc_sumo.control.buffered_call import BufferedCall
+from udmc_sumo.control.buffered_call import BufferedCalls
 from udmc_sumo.control.cost import active_terms, make_stage
 from udmc_sumo.control.param_layout import ParamLayout
 from udmc_sumo.control.potentials.config import PotentialConfig
@@ -229,7 +229,7 @@ class UdmcOcp:
         cached = solver_cache.obtain(key, c.codegen, self._symbolic_solvers,
                                      retry_fallback=lambda: self._retry_solver({}))
         self._solver, self._retry, self._terms = cached.solver, cached.retry, cached.terms
-        self._calls: dict[int, tuple[Any, BufferedCall]] = {}
+        self._call = BufferedCalls()
         self.compiled = cached.compiled
 
     def _identity(self) -> tuple[str, ...]:
@@ -412,16 +412,6 @@ class UdmcOcp:
         w[self._ia] = np.vstack([np.zeros((1, NU)) if u_prev is None else u_prev[None, :], u])
         values = self._evaluate_terms(w, params)
         return {t.name: float(v) for t, v in zip(self.terms, values, strict=True)}
-
-    def _call(self, function: ca.Function | solver_cache.LazyFunction) -> BufferedCall:
-        """``function``'s buffered call, made on its first use (a retry is read then)."""
-        known = self._calls.get(id(function))
-        if known is None:
-            real = function.function() if isinstance(function, solver_cache.LazyFunction) \
-                else function
-            # The object is kept beside its call, so its id cannot be reused meanwhile.
-            known = self._calls[id(function)] = (function, BufferedCall(real))
-        return known[1]
 
     def _evaluate_terms(self, w: np.ndarray, params: np.ndarray) -> np.ndarray:
         call = self._call(self._terms)
