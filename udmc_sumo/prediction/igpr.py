@@ -177,9 +177,7 @@ class IGPRModel:
         # A group the transfer gate dropped has alpha = 0: its mean is the prior mean, and a
         # query that wants means only needs no kernel row at all.
         self.learns_mean = bool(any(np.any(g.alpha_y != 0) for g in groups))
-        self._variance_columns = max(
-            [len(g.inducing) for g in groups]
-            + ([self._shrink_P.shape[1]] if self._shrink_P is not None else []))
+        self._variance_columns = max(len(g.inducing) for g in groups)
 
     @property
     def n_train(self) -> int:
@@ -197,32 +195,30 @@ class IGPRModel:
         ``shrink`` the mean is the plain GP mean (no fallback weight)."""
         k = self.horizon if horizon is None else horizon
         n = len(Z)
-        if not with_std and not self.learns_mean:
-            mean = np.broadcast_to(self._y_mean[:, None, :k], (3, n, k))
-            return np.moveaxis(mean, 0, -1).copy(), np.full((n, k, 3), np.nan)
+        prior = None if self.learns_mean else np.repeat(self._y_mean[:, None, :k], n, axis=1)
+        if prior is not None and not with_std:
+            return np.moveaxis(prior, 0, -1), np.full((n, k, 3), np.nan)
         Zl = Z[None, :, :] * self._inv_length[:, None, :]  # (3, n, d)
         Zaug = np.concatenate([Zl, np.ones((3, n, 1)),
                                -0.5 * np.einsum("gij,gij->gi", Zl, Zl)[:, :, None]], axis=2)
         # Without a learned mean (alpha = 0) only the kernel row to the inducing points, which
-        # come first, enters the result: the variance's and the shrink weight's (vehicle
-        # model: 300 of 2550 columns). The linear kernel's rows are kept whole.
+        # come first, enters the result: the variance's (vehicle model: 300 of 2550 columns).
+        # The linear kernel's rows are kept whole.
         cols = self.n_train if self.learns_mean or self.uses_linear else self._variance_columns
         K = np.matmul(Zaug, self._XT[:, :, :cols])  # (3, n, cols): log of the kernel row
         # exp underflows slowly (20x) far into the negatives, as for an agent unlike any
         # training one; below exp(-60) a kernel value is nothing anyway.
         np.maximum(K, _LOG_KERNEL_FLOOR, out=K)
         np.exp(K, out=K)
-        if self.learns_mean:
-            mean = np.matmul(K, self._alpha[:, :, :k]) + self._y_mean[:, None, :k]
-        else:
-            mean = np.repeat(self._y_mean[:, None, :k], n, axis=1)
+        mean = prior if prior is not None else (np.matmul(K, self._alpha[:, :, :k])
+                                                + self._y_mean[:, None, :k])
         lin_rows: list[np.ndarray] = []
         if self.uses_linear:
             lin = Z @ self.X.T
             for j, g in enumerate(self.groups):
                 lin_rows.append(g.lin_amp2 * (g.lin_sigma0**2 + lin[:, self._perm[j]]))
                 mean[j] += lin_rows[j] @ self._alpha[j, :, :k]
-        if shrink and self._shrink_P is not None:
+        if shrink and self._shrink_P is not None and prior is None:  # a prior needs no weight
             ms = self._shrink_P.shape[1]
             Ks = K[:, :, :ms]
             frac = np.einsum("gij,gij->gi", np.matmul(Ks, self._shrink_P), Ks) / self._amp2[:, None]
