@@ -10,6 +10,7 @@ floor, and yaw uncertainty like an unknown constant turn rate, ``yaw_rate_std * 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -117,16 +118,25 @@ class ConstantVelocity:
         return Prediction(mean=mean, std=self.std.of(len(h), t), dt=dt)
 
 
-class CTRV:
+class _RateModel:
+    """What CTRV and CTRA are set up with: the agent kind, the model's configuration (the
+    defaults of its ``config_type`` unless given) and the heuristic std."""
+
+    config_type: type
+
+    def __init__(self, kind: PredictionKind | str = PredictionKind.VEHICLE,
+                 config: Any = None, std: KinematicStd | None = None) -> None:
+        self.kind = PredictionKind.parse(kind)
+        self.config = self.config_type() if config is None else config
+        self.std = DEFAULT_STD[self.kind] if std is None else std
+
+
+class CTRV(_RateModel):
     """Constant turn rate and (speed) velocity: the velocity vector turns at the history's rate."""
 
     name = "ctrv"
-
-    def __init__(self, kind: PredictionKind | str = PredictionKind.VEHICLE,
-                 config: CTRVConfig = CTRVConfig(), std: KinematicStd | None = None) -> None:
-        self.kind = PredictionKind.parse(kind)
-        self.config = config
-        self.std = DEFAULT_STD[self.kind] if std is None else std
+    config_type = CTRVConfig
+    config: CTRVConfig
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
                 horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
@@ -261,16 +271,12 @@ def ctra_motion(histories: np.ndarray, dt: float, horizon: int,
     return np.stack([disp.real, disp.imag, est.rate[:, None] * t[1:]], axis=-1)
 
 
-class CTRA:
+class CTRA(_RateModel):
     """Constant turn rate and acceleration: CTRV whose speed changes at the history's rate."""
 
     name = "ctra"
-
-    def __init__(self, kind: PredictionKind | str = PredictionKind.VEHICLE,
-                 config: CTRAConfig = CTRAConfig(), std: KinematicStd | None = None) -> None:
-        self.kind = PredictionKind.parse(kind)
-        self.config = config
-        self.std = DEFAULT_STD[self.kind] if std is None else std
+    config_type = CTRAConfig
+    config: CTRAConfig
 
     def predict(self, histories: np.ndarray, dt: float = DEFAULT_DT,
                 horizon: int = DEFAULT_HORIZON, *, with_std: bool = True) -> Prediction:
