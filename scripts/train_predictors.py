@@ -17,7 +17,7 @@ scikit-learn's own prediction and prints the results.
         --n 1500 --carla-share 0.7 --subset 300 --restarts 1 --final-iter 60 --base ctra \
         --heading yaw --fit-rows 0 --pos-steps 0 7 --yaw-steps --vel-steps 14 \
         --speed-steps 0 7 14 --kinematic-features --noise-pos 0.05 --noise-yaw 0.03 \
-        --noise-speed 0.2 --gate
+        --noise-speed 0.2 --gate --calibrate
     python scripts/train_predictors.py --val-seeds 3 --out /tmp/m --n 800   # design experiments
 
 With ``--val-seeds`` those training seeds are held out and the model is scored on them against
@@ -28,7 +28,9 @@ lowers the error on every validation set (those seeds clean and with tracker noi
 kept none: the longitudinal correction raised the error on clean held-out SUMO tracks (it had
 learned to damp every acceleration, because some training tracks were noisy), the yaw one on
 clean SUMO and CARLA, and the lateral one's gain was within the noise. The shipped model's mean
-is therefore CTRA's; the GP gives its standard deviation.
+is therefore CTRA's; the GP gives its standard deviation. ``--calibrate`` scales that std, per
+group and step, so that 68.3 % of the validation sets' true deviations lie within 1 std
+(``prediction/std_calibration.py``; uncalibrated, 90 % did).
 """
 
 from __future__ import annotations
@@ -63,9 +65,11 @@ from udmc_sumo.prediction.igpr import (  # noqa: E402
     MODELS_DIR,
     IGPRPredictor,
     load_model,
+    read_arrays,
     save_model,
 )
 from udmc_sumo.prediction.recorded import CARLA_TRAIN_VEHICLES, carla_windows  # noqa: E402
+from udmc_sumo.prediction.std_calibration import ONE_SIGMA, with_std_scales  # noqa: E402
 from udmc_sumo.prediction.training import (  # noqa: E402
     CATEGORIES,
     GPFitConfig,
@@ -187,6 +191,8 @@ def train_kind(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace)
     keep = [g for g in args.mean_groups if scores is None or g in passing_groups(scores)]
     if keep != list(GROUPS):
         path = keep_means(path, arrays, info, keep, scores)
+    if args.calibrate:
+        path = calibrate(path, validation_sets(kind, data, val_mask, noise, args))
     if kind == "vehicle" and args.carla_val_vehicles:
         cv_w = carla_windows(carla_val_vehicles(args), stride=5)
         if cv_w is not None:
@@ -244,6 +250,38 @@ def keep_means(path: Path, arrays: dict[str, np.ndarray], info: dict, keep: list
                                   "learned": s.learned, "se": s.se} for s in scores]
     out = without_groups(arrays, dropped) | {"info": np.array(json.dumps(info))}
     return save_model(path, out)
+
+
+def calibrate(path: Path, sets: dict[str, np.ndarray]) -> Path:
+    """Rewrite the model with its std calibrated on the validation sets
+    (``prediction/std_calibration.py``), the factors printed."""
+    model = load_model(path)
+    arrays = with_std_scales(read_arrays(path), model, sets)
+    print("  std calibration on " + ", ".join(f"{k} ({len(v)})" for k, v in sets.items())
+          + ": factors at steps 1 / 5 / 10")
+    for g in GROUPS:
+        f = arrays[f"{g}_std_scale"]
+        print(f"    {g:>3}: {f[0]:.3f} / {f[4]:.3f} / {f[9]:.3f}")
+    info = json.loads(str(arrays["info"])) | {
+        "std_calibration": {"sets": {k: len(v) for k, v in sets.items()},
+                            "coverage": ONE_SIGMA}}
+    return save_model(path, arrays | {"info": np.array(json.dumps(info))})
+
+
+def calibrate_existing(kind: str, data: dict[str, np.ndarray], args: argparse.Namespace
+                       ) -> Path:
+    """``--calibrate-only``: calibrate ``--out``'s model of ``kind`` as it is. Its validation
+    seeds must have been held out of its training (else the std would be fitted in-sample)."""
+    path = args.out / f"{kind}.npz"
+    trained_on = set(json.loads(str(read_arrays(path)["info"])).get("training_seeds", []))
+    if trained_on & set(args.val_seeds):
+        raise SystemExit(f"error: {path} was trained on seeds {sorted(trained_on)}: the "
+                         f"validation seeds {args.val_seeds} are not held out")
+    print(f"\n== {kind}: calibrating {path}")
+    code = 0 if kind == "vehicle" else 1
+    val_mask = (data["kind"] == code) & np.isin(data["seed"], args.val_seeds)
+    noise = TrackerNoise(args.noise_pos, args.noise_yaw, args.noise_speed)
+    return calibrate(path, validation_sets(kind, data, val_mask, noise, args))
 
 
 def carla_train_vehicles(args: argparse.Namespace) -> range:
@@ -356,6 +394,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="transfer gate: keep a group's learned mean only where it lowers the "
                     "error on every validation set (needs --val-seeds; vehicles also score on "
                     "--carla-val-vehicles)")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="scale the std so that 68.3%% of the validation sets' true deviations "
+                         "lie within it (prediction/std_calibration.py)")
+    ap.add_argument("--calibrate-only", action="store_true",
+                    help="calibrate the model files already in --out (no refit); the "
+                         "validation settings must be those they were trained with")
     ap.add_argument("--kinematic-features", action="store_true",
                     help="CTRA's acceleration and turn rate and their standard errors as inputs")
     ap.add_argument("--noise-pos", type=float, default=TrackerNoise.position,
@@ -382,6 +426,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.gate and not args.val_seeds:
         ap.error("--gate needs --val-seeds (the gate scores on held-out seeds)")
+    args.calibrate |= args.calibrate_only
+    if args.calibrate and not args.val_seeds:
+        ap.error("--calibrate needs --val-seeds (it calibrates on held-out seeds)")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     path = args.data / "train.npz"
     if not path.is_file():
@@ -392,7 +439,10 @@ def main(argv: list[str] | None = None) -> int:
         data = {k: z[k] for k in z.files}
     t0 = time.perf_counter()
     for kind in args.kinds:
-        train_kind(kind, data, args)
+        if args.calibrate_only:
+            calibrate_existing(kind, data, args)
+        else:
+            train_kind(kind, data, args)
     print(f"\ndone in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -25,8 +25,10 @@ as a history leaves the training data, faster than the RBF mean alone returns to
 The few inducing points keep this cheap enough for the mean-only path (a prefix of the pivoted
 Cholesky order; fewer points overstate var_f, which errs towards the extrapolation).
 
-File format (``.npz``, ``FORMAT_VERSION``): see ``REQUIRED_KEYS``/``GROUP_KEYS``; ``checksum`` is
-the SHA-256 of every other array (name, dtype, shape, bytes, in name order). ``load_model`` checks
+File format (``.npz``, ``FORMAT_VERSION``): see ``REQUIRED_KEYS``/``GROUP_KEYS``;
+``<g>_std_scale`` (horizon,), the std's calibration factors (``std_calibration.py``), is optional
+(absent, as in files written before it: 1). ``checksum`` is the SHA-256 of every other array
+(name, dtype, shape, bytes, in name order). ``load_model`` checks
 version, keys, checksum and shapes and raises ``ModelFileError`` with one line that says which.
 """
 
@@ -157,6 +159,9 @@ class IGPRModel:
                 y_mean=g["y_mean"].astype(float), y_std=g["y_std"].astype(float),
                 inducing=idx, P=g["P"].astype(float), shrink_P=g["shrink_P"].astype(float)))
         self.groups = tuple(groups)
+        self._std_scale = np.stack([
+            np.asarray(arrays[f"{g}_std_scale"], dtype=float) if f"{g}_std_scale" in arrays
+            else np.ones(self.horizon) for g in GROUPS])
         # Batched queries: per group, the training points are reordered so that its inducing
         # points come first (the kernel row to them is then a slice of the row the mean needs),
         # and the squared distance is folded into one matrix product:
@@ -182,6 +187,10 @@ class IGPRModel:
     @property
     def n_train(self) -> int:
         return int(self.X.shape[0])
+
+    def std_scale(self, group: str) -> np.ndarray:
+        """The calibration factors (horizon,) on group ``group``'s std (1 if uncalibrated)."""
+        return self._std_scale[GROUPS.index(group)].copy()
 
     def inputs(self, h: np.ndarray) -> np.ndarray:
         """Standardised GP inputs of histories ``h`` (n, 15, 5)."""
@@ -236,7 +245,7 @@ class IGPRModel:
                 kqq = g.amp2 + g.lin_amp2 * (g.lin_sigma0**2 + np.sum(Z**2, axis=1))
             var_f[j] = kqq - np.einsum("ij,ij->i", Km @ g.P, Km)
         sd = np.sqrt(np.maximum(var_f, 0.0) + self._noise[:, None])  # (3, n)
-        std = sd[:, :, None] * self._y_std[:, None, :k]
+        std = sd[:, :, None] * (self._y_std * self._std_scale)[:, None, :k]
         return np.moveaxis(mean, 0, -1), np.moveaxis(std, 0, -1)
 
 
@@ -270,7 +279,8 @@ class IGPRPredictor:
 
 
 # -- loading and checking ---------------------------------------------------------------------
-def _read(path: Path) -> dict[str, np.ndarray]:
+def read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of a model file, unchecked (``load_model`` checks them)."""
     if not path.is_file():
         raise ModelFileError(f"{path}: model file not found (train one with "
                              "scripts/train_predictors.py)")
@@ -314,6 +324,8 @@ def validate(arrays: Mapping[str, np.ndarray], source: str) -> None:
         expected |= {f"{g}_length": (d,), f"{g}_alpha": (n, horizon), f"{g}_y_mean": (horizon,),
                      f"{g}_y_std": (horizon,), f"{g}_amp2": (), f"{g}_lin_amp2": (),
                      f"{g}_lin_sigma0": (), f"{g}_noise": (), f"{g}_jitter": ()}
+        if f"{g}_std_scale" in arrays:
+            expected[f"{g}_std_scale"] = (horizon,)
     for key, shape in expected.items():
         got = tuple(np.asarray(arrays[key]).shape)
         if got != shape or n < 1:
@@ -335,6 +347,9 @@ def validate(arrays: Mapping[str, np.ndarray], source: str) -> None:
             raise ModelFileError(f"{source}: '{g}_P' must be ({m}, {m}) and '{g}_shrink_P' "
                                  f"square and at most that, got "
                                  f"{np.asarray(arrays[f'{g}_P']).shape} and {ms}")
+    for g in GROUPS:
+        if f"{g}_std_scale" in arrays and not np.all(np.asarray(arrays[f"{g}_std_scale"]) > 0):
+            raise ModelFileError(f"{source}: '{g}_std_scale' must be positive")
     numeric = [k for k in arrays if np.asarray(arrays[k]).dtype.kind == "f"]
     bad = [k for k in numeric if not np.isfinite(np.asarray(arrays[k])).all()]
     if bad:
@@ -354,7 +369,7 @@ def load_model(path: Path | str) -> IGPRModel:
 
 @cache
 def _load(path: Path, _mtime_ns: int, _size: int) -> IGPRModel:
-    arrays = _read(path)
+    arrays = read_arrays(path)
     validate(arrays, str(path))
     try:
         return IGPRModel(arrays, str(path))
