@@ -36,6 +36,7 @@ from udmc_sumo.control.reference import speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
+from udmc_sumo.control.rules.lane_adoption import LaneAdoption, worth_following
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
     held_lines,
@@ -116,6 +117,8 @@ class UDMCDriver:
         self.predictors = {kind: make_predictor(cfg.predictor, kind)
                            for kind in ("vehicle", "pedestrian")}
         self._graph = LaneGraph.build(context.network)
+        adoption = cfg.rules.lane_adoption
+        self.adoption = None if adoption is None else LaneAdoption(context.network, adoption)
         self._follow(ReferencePath.from_route(context.network, context.route, graph=self._graph))
         self._plan_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None
@@ -137,6 +140,8 @@ class UDMCDriver:
         self.junctions = None if row is None else JunctionYield(path, net, row)
         self.lane_gate = None if gap is None else LaneChangeGate(path, net, gap)
         self._s: float | None = None
+        if self.adoption is not None:
+            self.adoption.reset()
 
     # -- one step -----------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
@@ -155,6 +160,8 @@ class UDMCDriver:
                 log.info("t=%.2f s: held on %s, planning again from it", obs.time, stuck.id)
                 self._follow(path)
         pose = self._observe(obs)
+        if self._adopt_lane(obs, pose):
+            pose = self._observe(obs)
         agents = self._predict(obs, pose)
         t1 = time.perf_counter()
         stop = self._choose_stop(obs, pose)
@@ -189,6 +196,28 @@ class UDMCDriver:
                                iterations=res.iterations, solve_ms=res.solve_ms,
                                prep_ms=prep_ms, fallback=not res.success),
         )
+
+    def _adopt_lane(self, obs: Observation, pose: PathPose) -> bool:
+        """``rules.lane_adoption``: the path planned again from the lane beside it that the
+        ego has settled on; not while the path's own lane change is under way. Replanned?"""
+        if self.adoption is None:
+            return False
+        if self.lane_gate is not None and self.lane_gate.busy(obs.ego, pose.s):
+            self.adoption.reset()
+            return False
+        entry = next((a for a, _, _ in self.path.junction_spans if a >= pose.s), math.inf)
+        lane = self.adoption.settled_lane(obs.time, self.path.road_lane_at(pose.s), obs.ego,
+                                          entry - pose.s)
+        if lane is None:
+            return False
+        self.adoption.reset()
+        path = path_from_lane(self._graph, self.context.route, lane, obs.ego[:2], direct=False)
+        if path is None or not worth_following(path):
+            return False
+        log.info("t=%.2f s: settled on %s beside the path, planning again from it", obs.time,
+                 lane.id)
+        self._follow(path)
+        return True
 
     def _observe(self, obs: Observation) -> PathPose:
         s, r = self.path.local_coordinates(obs.ego[:2], s_hint=self._s)

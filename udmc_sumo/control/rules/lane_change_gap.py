@@ -271,6 +271,10 @@ class LaneChangeGate:
             return False
         return continuation(self.network, lane) is None
 
+    def busy(self, ego: np.ndarray, s0: float) -> bool:
+        """Is a lane change of the path pending, held or being released?"""
+        return self._held is not None or self._pending(ego, s0) is not None
+
     def stuck_on(self, t: float) -> Lane | None:
         """The lane the ego has stood held on for ``replan_after`` seconds by time ``t``
         (``None``: not so). Asked once per hold: after it the hold goes on as before."""
@@ -322,11 +326,12 @@ def held_reference(ref: np.ndarray, hold: Hold, d_max: float) -> tuple[np.ndarra
     return out, weight < 1.0
 
 
-def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray
-                   ) -> ReferencePath | None:
+def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray,
+                   direct: bool = True) -> ReferencePath | None:
     """The path along ``route``'s roads from the point ``xy`` on ``lane`` (one of the route's
-    edges), if it enters the next junction from ``lane`` itself: a path that still changes
-    lanes first would need the gap the ego has been waiting for (``None`` then)."""
+    edges); when ``direct``, only if it enters the next junction from ``lane`` itself: a path
+    that still changes lanes first would need the gap the ego has been waiting for (``None``
+    then)."""
     if lane.edge_id not in route.edges:
         return None
     s = float(np.clip(lane.local_coordinates(xy)[0], 0.0, lane.length))
@@ -337,7 +342,7 @@ def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray
     except ValueError:
         return None
     entry = path.junction_spans[0][0] if path.junction_spans else path.length
-    if any(a < entry for a, _ in path.lane_change_spans):
+    if direct and any(a < entry for a, _ in path.lane_change_spans):
         return None
     return path
 

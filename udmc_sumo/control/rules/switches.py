@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 
 from udmc_sumo.control.rules.junction_approach import JunctionApproachConfig
+from udmc_sumo.control.rules.lane_adoption import LaneAdoptionConfig
 from udmc_sumo.control.rules.lane_change_gap import LaneChangeGapConfig
 from udmc_sumo.control.rules.line_relief import LineReliefConfig
 from udmc_sumo.control.rules.overtake_bias import OvertakeBiasConfig
@@ -20,7 +21,7 @@ _KINDS: dict[str, type] = {
     "overtake_bias": OvertakeBiasConfig, "wheel_nr": WheelNrConfig, "bumper_ttc": bool,
     "curve_speed_cap": bool, "standing_vehicle_stop": StandingVehicleStopConfig,
     "junction_approach": JunctionApproachConfig, "lane_change_gap": LaneChangeGapConfig,
-    "line_relief": LineReliefConfig,
+    "line_relief": LineReliefConfig, "lane_adoption": LaneAdoptionConfig,
 }
 
 
@@ -54,6 +55,9 @@ class RulesConfig:
     line_relief: LineReliefConfig | None = field(default_factory=LineReliefConfig)
     """A non-crossable line the ego's centre is beyond no longer throws it back
     (``line_relief``)."""
+    lane_adoption: LaneAdoptionConfig | None = field(default_factory=LaneAdoptionConfig)
+    """The path follows the ego into a lane beside it that the ego has settled on
+    (``lane_adoption``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -70,4 +74,5 @@ class RulesConfig:
         return cls(red_light_stop=False, pedestrian_stop=None, right_of_way=None,
                    ignore_followers=False, overtake_bias=None, wheel_nr=None, bumper_ttc=False,
                    curve_speed_cap=False, standing_vehicle_stop=None,
-                   junction_approach=None, lane_change_gap=None, line_relief=None)
+                   junction_approach=None, lane_change_gap=None, line_relief=None,
+                   lane_adoption=None)
