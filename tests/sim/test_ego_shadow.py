@@ -133,3 +133,36 @@ def test_a_car_from_the_lane_beyond_does_not_cut_into_the_lane_the_ego_is_leavin
             assert cut_in is None or not cut_in[1]
         else:
             assert cut_in is not None and cut_in[1], lanes  # the class this fixes, reproduced
+
+
+def test_a_kerb_strip_is_no_lane_for_the_mapping_or_the_shadow(tmp_path: Path) -> None:
+    """Town10HD seed-4500 route 1: the ego stood at 56 deg to its lane, its front over a
+    0.5 m kerb strip and its rear in the next lane. Nearest the front was the strip's
+    centreline: the ego counted as mapped there, the shadow went onto the ego's own lane, and
+    a car in the lane of its rear drove into it."""
+    (tmp_path / "k.nod.xml").write_text(
+        '<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0"/></nodes>')
+    (tmp_path / "k.edg.xml").write_text(
+        '<edges><edge id="k" from="a" to="b" numLanes="3" speed="20">'
+        '<lane index="0" allow="pedestrian" width="0.5"/>'
+        '<lane index="1" width="3.5"/><lane index="2" width="3.5"/></edge></edges>')
+    net = tmp_path / "k.net.xml"
+    subprocess.run([str(sumo_binary("netconvert")), "-n", str(tmp_path / "k.nod.xml"),
+                    "-e", str(tmp_path / "k.edg.xml"), "-o", str(net), "--no-warnings"],
+                   check=True, capture_output=True)
+    network = RoadNetwork.load(net)
+    kerb, own, beside = (network.lane(f"k_{i}") for i in range(3))
+    from udmc_sumo.sim.ego_shadow import EgoShadow
+
+    shadow = EgoShadow(None, "ego_type", network)  # type: ignore[arg-type]
+    assert [ln.id for ln in shadow.lanes_around(own.id)] == [own.id, beside.id]
+    # Heading 56 deg to the right of the lane, the front on the kerb strip's centreline.
+    yaw = math.radians(-56.0)
+    front = np.array(kerb.position(100.0))
+    centre = front - 2.345 * np.array([math.cos(yaw), math.sin(yaw)])
+    corners = body_corners(*centre, yaw, 4.69, 1.85)
+    found = shadow_point(shadow.lanes_around(own.id), front, corners)
+    assert found is not None and found[0].id == beside.id
+    # Counting the strip as a lane, the shadow went onto the ego's own lane.
+    wrong = shadow_point([kerb, own, beside], front, corners)
+    assert wrong is not None and wrong[0].id == own.id

@@ -84,13 +84,17 @@ class EgoShadow:
         self._routes: set[str] = set()
 
     def lanes_around(self, lane_id: str) -> list[Lane]:
-        """``lane_id`` and its neighbours on the same edge (none for a junction lane, whose
-        neighbours are other links crossing the same space)."""
+        """``lane_id`` and its neighbours on the same edge that vehicles drive on (none for a
+        junction lane, whose neighbours are other links crossing the same space). A kerb or
+        sidewalk strip is no neighbour: Town10HD's 0.5 m lane 20_5 had its centreline nearest
+        the front of an ego standing at 56 deg to its lane, so the ego counted as mapped there
+        and its shadow went onto the ego's own lane instead of the one its rear stood in,
+        where a car drove into it (seed-4500 route 1)."""
         lane = self.network.lanes.get(lane_id)
         if lane is None or lane.is_internal:
             return []
         out = [nb for nb in (self.network.right_of(lane), lane, self.network.left_of(lane))
-               if nb is not None]
+               if nb is not None and nb.is_vehicle_lane]
         return out if len(out) > 1 else []
 
     def update(self, ego_lane: str, front: np.ndarray, corners: np.ndarray, angle: float,
