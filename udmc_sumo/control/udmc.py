@@ -39,7 +39,6 @@ from udmc_sumo.control.rules.junction_approach import lock_approach
 from udmc_sumo.control.rules.lane_adoption import LaneAdoption, worth_following
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
-    LaneEndStop,
     held_lines,
     held_reference,
     path_from_here,
@@ -165,10 +164,8 @@ class UDMCDriver:
             pose = self._observe(obs)
         agents = self._predict(obs, pose)
         t1 = time.perf_counter()
-        lane_end = None if self.lane_gate is None else self.lane_gate.lane_end_stop(
-            obs.ego, pose.s, 0.5 * self.context.vehicle.length)
-        stop = self._choose_stop(obs, pose, lane_end)
-        values = self._fill(obs, pose, agents, stop, lane_end)
+        stop = self._choose_stop(obs, pose)
+        values = self._fill(obs, pose, agents, stop)
         params = self.ocp.layout.pack(values)
         x_guess, u_guess = self._guess(obs.ego, values["ref"])
         t2 = time.perf_counter()
@@ -238,8 +235,7 @@ class UDMCDriver:
                                       c.max_pedestrians),
                               self.predictors, self.context.dt, c.horizon, cfg.uncertainty_aware)
 
-    def _choose_stop(self, obs: Observation, pose: PathPose, lane_end: LaneEndStop | None = None
-                     ) -> Stop | None:
+    def _choose_stop(self, obs: Observation, pose: PathPose) -> Stop | None:
         """The TL field and the reference stop of this step (``None``: neither)."""
         cfg, rules = self.config, self.config.rules
         front = 0.5 * self.context.vehicle.length
@@ -266,20 +262,12 @@ class UDMCDriver:
                 standing = Stop(virtual_stop_line(self.path, line_s),
                                 red_light_stop_s(line_s, s0, front, cfg.stop_margin),
                                 behind_vehicle=True)
-        # A change not made yet before a lane's end at a junction (``lane_end``): while it is
-        # held, a virtual stop line where the path's change ends before it (``LaneEndStop``).
-        end_line: Stop | None = None
-        gate = self.lane_gate
-        if (gate is not None and lane_end is not None and lane_end.room and gate.holding
-                and lane_end.reachable(s0, v0, gate.config.line_decel)):
-            end_line = Stop(virtual_stop_line(self.path, lane_end.line_s),
-                            red_light_stop_s(lane_end.line_s, s0, front, cfg.stop_margin))
         if light is not None and rules.red_light_stop:
-            return nearest_stop([standing, end_line, Stop(light.tl, red_light_stop_s(
+            return nearest_stop([standing, Stop(light.tl, red_light_stop_s(
                 light.line_s, s0, front, cfg.stop_margin))])
         # A pedestrian in the ego's way, or a junction it must give way at, is a red light
         # for it: same field, same stop; the nearer one counts.
-        candidates: list[Stop | None] = [standing, end_line]
+        candidates: list[Stop | None] = [standing]
         if rules.pedestrian_stop is not None:
             ped = pedestrian_stop(self.path, obs.persons(), obs.ego, s0, pose.half_width,
                                   cfg.pedestrian_radius, front, cfg.stop_margin,
@@ -303,7 +291,7 @@ class UDMCDriver:
         return None if light is None else Stop(light.tl, None)
 
     def _fill(self, obs: Observation, pose: PathPose, agents: PredictedAgents,
-              stop: Stop | None, lane_end: LaneEndStop | None) -> dict[str, np.ndarray]:
+              stop: Stop | None) -> dict[str, np.ndarray]:
         """The OCP's parameter blocks: every optional term starts switched off and well posed,
         then the reference, lane lines, agents and stop are filled in."""
         ocp, cfg = self.ocp, self.config
@@ -312,10 +300,12 @@ class UDMCDriver:
         n, ego = ocp.config.horizon, obs.ego
         values = ocp.neutral_values(ego)
         stop_s = None if stop is None else stop.s
-        if lane_end is not None and lane_end.reachable(pose.s, float(ego[3]),
-                                                       cfg.speed_profile.d_max):
+        if self.lane_gate is not None:
             # A change not made yet before a lane's end: the ego stays able to stop there.
-            stop_s = lane_end.stop_s if stop_s is None else min(stop_s, lane_end.stop_s)
+            must = self.lane_gate.must_stop_s(ego, pose.s, 0.5 * self.context.vehicle.length,
+                                              cfg.speed_profile.d_max)
+            if must is not None:
+                stop_s = must if stop_s is None else min(stop_s, must)
         s_steps, _ = speed_profile(self.path, pose.s, float(ego[3]), self.context.target_speed,
                                    n=n, dt=self.context.dt, config=cfg.speed_profile,
                                    stop_s=stop_s)
