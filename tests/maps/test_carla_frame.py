@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import pytest
+from udmc_testing import carla_town, carla_town_missing
 
 from udmc_sumo.angles import wrap_angle
 from udmc_sumo.maps.carla_frame import carla_to_map, map_to_carla
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.opendrive.convert import convert
 
-TOWN03 = Path(__file__).resolve().parents[2].parent / "shared/data/carla/Town03.xodr"
+TOWN03 = carla_town("Town03")
+"""From the shared data wherever it is (``UDMC_SUMO_DATA`` or next to the checkout)."""
 
 # name: ((x, y, yaw_deg) start, (x, y) goal), CARLA frame, from the paper's experiments.
 PAPER_POINTS = {
@@ -64,8 +65,8 @@ def test_wrap_angle_range() -> None:
 # -- Town03 -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def town03(tmp_path_factory: pytest.TempPathFactory) -> tuple[RoadNetwork, float]:
-    if not TOWN03.is_file():
-        pytest.skip(f"CARLA map not available: {TOWN03} (CARLA's Town03.xodr goes there)")
+    if TOWN03 is None:
+        pytest.skip(str(carla_town_missing("Town03")))
     net_file = convert(TOWN03, tmp_path_factory.mktemp("cache"))
     t0 = time.perf_counter()
     net = RoadNetwork.load(net_file)
