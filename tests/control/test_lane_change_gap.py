@@ -318,23 +318,62 @@ def test_a_car_on_the_second_junction_lane_of_the_target_counts() -> None:
 def test_a_change_not_made_yet_keeps_the_ego_able_to_stop_before_its_lanes_end(ml_acc) -> None:
     """Town04 seed-4000 route 23: the change waited for a gap at the target speed; the gap
     closed 7 m before the end at 8 m/s, the ego braked at 6 m/s^2 into the junction and took
-    the wrong link. While the change is pending, the ego's centre must be able to stop where a
-    hold would stop it: ``end_margin`` and half its length before the lane's end."""
+    the wrong link. While the change is pending, a stop line stands ``end_margin`` before the
+    lane's end, and the ego's centre stops half its length before it."""
     network, path = ml_acc
     gate = LaneChangeGate(path, network, CONFIG)
     source = network.lane("-1_0")
     ego = ego_at(network, 20.0, 6.0)
     s0 = path.local_coordinates(ego[:2])[0]
-    stop = gate.must_stop_s(ego, s0, HALF_LENGTH, decel=3.0)
-    held_stop = source.position(source.length - CONFIG.end_margin - HALF_LENGTH)
-    assert stop is not None
-    assert np.linalg.norm(path.position(stop) - np.asarray(held_stop)) < 3.6  # a lane across
-    assert path.local_coordinates(np.asarray(held_stop))[0] == pytest.approx(stop, abs=0.5)
-    # Too fast to stop there at 3 m/s^2 any more: no such stop (the hold takes over as before).
-    fast = ego_at(network, source.length - 15.0, 12.0)
-    assert gate.must_stop_s(fast, path.local_coordinates(fast[:2])[0], HALF_LENGTH, 3.0) is None
+    found = gate.lane_end_stop(ego, s0, HALF_LENGTH)
+    line_xy = np.asarray(source.position(source.length - CONFIG.end_margin))
+    assert found is not None
+    line_s, stop_s = found.line_s, found.stop_s
+    assert found.room  # the path's change (its first 40 m) ends well before the line
+    assert found.reachable(s0, 6.0, 3.0)
+    assert np.linalg.norm(path.position(line_s) - line_xy) < 3.6  # a lane across
+    assert path.local_coordinates(line_xy)[0] == pytest.approx(line_s, abs=0.5)
+    assert stop_s == pytest.approx(line_s - HALF_LENGTH)
+    # Too fast to stop there at 3 m/s^2 any more (the hold takes over as before).
+    assert not found.reachable(s0, math.sqrt(2.0 * 3.0 * (stop_s - s0)) + 0.5, 3.0)
     # Across in the target lane the change is made: nothing to stop for.
     target = network.lane("-1_1")
     across = np.array([*target.position(20.0), float(target.heading_at(20.0)), 6.0, 0.0, 0.0])
-    assert gate.must_stop_s(across, path.local_coordinates(across[:2])[0], HALF_LENGTH,
-                            3.0) is None
+    assert gate.lane_end_stop(across, path.local_coordinates(across[:2])[0], HALF_LENGTH) \
+        is None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(carla_town_missing("Town03") is not None,
+                    reason=str(carla_town_missing("Town03")))
+def test_held_for_the_whole_lane_the_ego_stops_before_the_junction() -> None:
+    """Town03 benchmark route random_4500_14 (see the scenario file): with the reference's stop
+    alone the held ego ran into junction 702 on its lane's own link, and left its route."""
+    result = run_episode(load_scenario(DATA / "town03_held_to_the_lane_end.toml"),
+                         make_driver("udmc"))
+    s, steps = result.summary, result.steps
+    assert s["collisions"] == 0, s["events"]
+    assert set(steps["lane_id"]) == {"76_3"}  # it waits on its lane, before the junction
+    assert steps["vx"].iloc[-1] < 0.5
+
+
+def test_a_held_ego_keeps_its_lane_end_line_until_its_front_is_past(ml_acc) -> None:
+    """Tested afresh each step, the line went 0.4 m past the ego's stop at 3 m/s and it rolled
+    into the junction (Town03 seed-4500 route 14)."""
+    network, path = ml_acc
+    ego = ego_at(network, 20.0, 6.0)
+    s0 = path.local_coordinates(ego[:2])[0]
+    beside = car(network, "-1_1", 20.0, 0.0)
+    end = LaneChangeGate(path, network, CONFIG).lane_end_stop(ego, s0, HALF_LENGTH)
+    assert end is not None
+    stop_s = end.held_line_s - HALF_LENGTH - 1.0
+    assert not LaneChangeGate(path, network, CONFIG).keeps_line(end, s0, 6.0, HALF_LENGTH,
+                                                                stop_s)  # not held: none
+    gate = LaneChangeGate(path, network, CONFIG)
+    assert gate.hold(0.0, 0.05, 10, ego, s0, [beside], HALF_LENGTH) is not None
+    assert gate.holding
+    assert not gate.keeps_line(end, s0, 60.0, HALF_LENGTH, stop_s)  # too fast to get it
+    assert gate.keeps_line(end, s0, 6.0, HALF_LENGTH, stop_s)
+    assert gate.keeps_line(end, stop_s + 0.5, 3.0, HALF_LENGTH, stop_s)  # past the stop
+    assert not gate.keeps_line(end, end.held_line_s - HALF_LENGTH + 0.1, 1.0, HALF_LENGTH,
+                               stop_s)  # its front past the line

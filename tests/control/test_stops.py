@@ -73,6 +73,32 @@ def test_the_queue_of_a_light_ends_at_its_line_whatever_its_colour(sig_inter) ->
                              path, s0, 5.0, HALF_WIDTH, 3.0) is None
 
 
+def test_a_yellow_stop_once_begun_is_kept_while_a_firmer_brake_still_makes_it(sig_inter) -> None:
+    """Town01 seed-5000 route 10: braking for yellow along the 3 m/s^2 curve the ego lagged,
+    the test at 3 m/s^2 let the stop go 3.9 m before the line at 5.1 m/s, and it crossed on
+    red 0.5 s later."""
+    path, line = sig_inter
+    line_s, _ = path.local_coordinates(line[:2])
+    yellow = TrafficLight(tls_id="t", link_index=0, state=LightState.YELLOW, distance=3.86,
+                          stop_line=line)
+    s0, v0 = line_s - 3.86 - 2.3, 5.11  # 2 v0^2 / d = 3.4 m/s^2
+    far = TrafficLight(tls_id="t", link_index=0, state=LightState.YELLOW, distance=24.0,
+                       stop_line=line)
+    begun = light_to_stop_for([far], path, line_s - 26.3, 8.3, HALF_WIDTH, 3.0)
+    assert begun is not None and begun.yellow and begun.tls_id == "t"
+    # Not stopping for it yet: too close for 3 m/s^2, yellow lets the ego pass.
+    assert light_to_stop_for([yellow], path, s0, v0, HALF_WIDTH, 3.0) is None
+    # Stopping for it already: kept, since 5 m/s^2 still makes the line.
+    kept = light_to_stop_for([yellow], path, s0, v0, HALF_WIDTH, 3.0, committed="t",
+                             commit_decel=5.0)
+    assert kept is not None and kept.yellow
+    # Another light's stop commits nothing here; and past what 5 m/s^2 makes, it goes.
+    assert light_to_stop_for([yellow], path, s0, v0, HALF_WIDTH, 3.0, committed="u",
+                             commit_decel=5.0) is None
+    assert light_to_stop_for([yellow], path, s0, 8.0, HALF_WIDTH, 3.0, committed="t",
+                             commit_decel=5.0) is None
+
+
 def test_walls_enclose_an_ego_on_the_next_lane(sig_inter) -> None:
     # Passing a car, the ego is a lane to the right of its path when the light turns red: the
     # walls must hold it inside, not in F_TL's tangent-continued region that pushes it on.

@@ -45,26 +45,39 @@ class LightStop:
     tl: np.ndarray
     line_s: float
     """Path position of its stop line [m]."""
+    tls_id: str = ""
+    yellow: bool = False
+    """It shows yellow: the ego stops because it still can."""
 
 
 def light_to_stop_for(lights: Iterable[TrafficLight], path: ReferencePath, s0: float,
                       v0: float, half_width: float, yellow_decel: float,
-                      ego_xy: np.ndarray | None = None) -> LightStop | None:
+                      ego_xy: np.ndarray | None = None, committed: str | None = None,
+                      commit_decel: float | None = None) -> LightStop | None:
     """The first light ahead that is red, or yellow while the ego (speed ``v0`` [m/s]) can
     stop for it with ``yellow_decel`` [m/s^2]; its field's walls stand ``half_width`` [m] each
-    side of the path to it and of the ego at ``ego_xy`` (``light_walls``)."""
+    side of the path to it and of the ego at ``ego_xy`` (``light_walls``).
+
+    A yellow light the ego already stops for (``committed``, its ``tls_id``) is kept while it
+    can stop with ``commit_decel``: braking along the curve of ``yellow_decel``, the ego's
+    speed lags the reference's, and a test at ``yellow_decel`` let the stop go 3.9 m before the
+    line at 5.1 m/s; it drove on, the light turned red 0.25 s later, and braking at 6 m/s^2
+    then it crossed at 3.8 m/s (Town01 seed-5000 route 10)."""
     for light in lights:
         if light.distance <= 0.0 or not np.all(np.isfinite(light.stop_line)):
             continue
         if light.state is LightState.GREEN or light.state is LightState.OFF:
             break
-        if light.state is LightState.YELLOW and v0**2 > 2 * yellow_decel * light.distance:
+        decel = (commit_decel if commit_decel is not None and committed == light.tls_id
+                 else yellow_decel)
+        if light.state is LightState.YELLOW and v0**2 > 2 * decel * light.distance:
             break  # too close to stop comfortably: yellow lets us pass
         line_s, _ = path.local_coordinates(light.stop_line[:2], s_hint=s0,
                                  window=light.distance + STOP_LINE_WINDOW_M)
         left, right = light_walls(path, s0, line_s, light.stop_line, half_width, ego_xy)
         tl = np.array([1.0, *light.stop_line, left, right])
-        return LightStop(tl=tl, line_s=line_s)
+        return LightStop(tl=tl, line_s=line_s, tls_id=light.tls_id,
+                         yellow=light.state is LightState.YELLOW)
     return None
 
 

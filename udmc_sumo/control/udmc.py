@@ -39,6 +39,7 @@ from udmc_sumo.control.rules.junction_approach import lock_approach
 from udmc_sumo.control.rules.lane_adoption import LaneAdoption, worth_following
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
+    LaneEndStop,
     held_lines,
     held_reference,
     path_from_here,
@@ -140,6 +141,8 @@ class UDMCDriver:
         self.junctions = None if row is None else JunctionYield(path, net, row)
         self.lane_gate = None if gap is None else LaneChangeGate(path, net, gap)
         self._s: float | None = None
+        self._yellow_stop: str | None = None
+        """The light showing yellow the ego stops for (``stops.light_to_stop_for``)."""
         if self.adoption is not None:
             self.adoption.reset()
 
@@ -164,8 +167,10 @@ class UDMCDriver:
             pose = self._observe(obs)
         agents = self._predict(obs, pose)
         t1 = time.perf_counter()
-        stop = self._choose_stop(obs, pose)
-        values = self._fill(obs, pose, agents, stop)
+        lane_end = None if self.lane_gate is None else self.lane_gate.lane_end_stop(
+            obs.ego, pose.s, 0.5 * self.context.vehicle.length)
+        stop = self._choose_stop(obs, pose, lane_end)
+        values = self._fill(obs, pose, agents, stop, lane_end)
         params = self.ocp.layout.pack(values)
         x_guess, u_guess = self._guess(obs.ego, values["ref"])
         t2 = time.perf_counter()
@@ -235,13 +240,16 @@ class UDMCDriver:
                                       c.max_pedestrians),
                               self.predictors, self.context.dt, c.horizon, cfg.uncertainty_aware)
 
-    def _choose_stop(self, obs: Observation, pose: PathPose) -> Stop | None:
+    def _choose_stop(self, obs: Observation, pose: PathPose, lane_end: LaneEndStop | None = None
+                     ) -> Stop | None:
         """The TL field and the reference stop of this step (``None``: neither)."""
         cfg, rules = self.config, self.config.rules
         front = 0.5 * self.context.vehicle.length
         s0, v0 = pose.s, float(obs.ego[3])
         light = light_to_stop_for(obs.lights, self.path, s0, v0, pose.half_width,
-                                  cfg.yellow_decel, obs.ego[:2])
+                                  cfg.yellow_decel, obs.ego[:2], self._yellow_stop,
+                                  max(cfg.yellow_commit_decel, cfg.yellow_decel))
+        self._yellow_stop = light.tls_id if light is not None and light.yellow else None
         # A standing vehicle in the ego's way may stand before the red line (queued or
         # waiting across the junction): the nearer stop counts.
         standing: Stop | None = None
@@ -262,12 +270,21 @@ class UDMCDriver:
                 standing = Stop(virtual_stop_line(self.path, line_s),
                                 red_light_stop_s(line_s, s0, front, cfg.stop_margin),
                                 behind_vehicle=True)
+        # A change not made yet before a lane's end at a junction (``lane_end``): while it is
+        # held, a virtual stop line where the path's change ends before it (``LaneEndStop``).
+        end_line: Stop | None = None
+        gate = self.lane_gate
+        if gate is not None and lane_end is not None:
+            line_s = lane_end.held_line_s
+            stop_s = red_light_stop_s(line_s, s0, front, cfg.stop_margin)
+            if gate.keeps_line(lane_end, s0, v0, front, stop_s):
+                end_line = Stop(virtual_stop_line(self.path, line_s), stop_s)
         if light is not None and rules.red_light_stop:
-            return nearest_stop([standing, Stop(light.tl, red_light_stop_s(
+            return nearest_stop([standing, end_line, Stop(light.tl, red_light_stop_s(
                 light.line_s, s0, front, cfg.stop_margin))])
         # A pedestrian in the ego's way, or a junction it must give way at, is a red light
         # for it: same field, same stop; the nearer one counts.
-        candidates: list[Stop | None] = [standing]
+        candidates: list[Stop | None] = [standing, end_line]
         if rules.pedestrian_stop is not None:
             ped = pedestrian_stop(self.path, obs.persons(), obs.ego, s0, pose.half_width,
                                   cfg.pedestrian_radius, front, cfg.stop_margin,
@@ -291,7 +308,7 @@ class UDMCDriver:
         return None if light is None else Stop(light.tl, None)
 
     def _fill(self, obs: Observation, pose: PathPose, agents: PredictedAgents,
-              stop: Stop | None) -> dict[str, np.ndarray]:
+              stop: Stop | None, lane_end: LaneEndStop | None) -> dict[str, np.ndarray]:
         """The OCP's parameter blocks: every optional term starts switched off and well posed,
         then the reference, lane lines, agents and stop are filled in."""
         ocp, cfg = self.ocp, self.config
@@ -300,12 +317,10 @@ class UDMCDriver:
         n, ego = ocp.config.horizon, obs.ego
         values = ocp.neutral_values(ego)
         stop_s = None if stop is None else stop.s
-        if self.lane_gate is not None:
+        if lane_end is not None and lane_end.reachable(pose.s, float(ego[3]),
+                                                       cfg.speed_profile.d_max):
             # A change not made yet before a lane's end: the ego stays able to stop there.
-            must = self.lane_gate.must_stop_s(ego, pose.s, 0.5 * self.context.vehicle.length,
-                                              cfg.speed_profile.d_max)
-            if must is not None:
-                stop_s = must if stop_s is None else min(stop_s, must)
+            stop_s = lane_end.stop_s if stop_s is None else min(stop_s, lane_end.stop_s)
         s_steps, _ = speed_profile(self.path, pose.s, float(ego[3]), self.context.target_speed,
                                    n=n, dt=self.context.dt, config=cfg.speed_profile,
                                    stop_s=stop_s)

@@ -43,6 +43,8 @@ class UdmcConfig:
     """Deceleration when braking along the lane [m/s^2]."""
     yellow_decel: float = 3.0
     """Stop for yellow when the stop line can be reached with this deceleration [m/s^2]."""
+    yellow_commit_decel: float = 5.0
+    """... and, once stopping for it, while it can be reached with this [m/s^2]."""
     stop_margin: float = 1.0
     """The reference stops the ego's front this far before a stop line [m]."""
     rules: RulesConfig = field(default_factory=RulesConfig)
@@ -68,7 +70,7 @@ class UdmcConfig:
             raise ValueError(f"UdmcConfig.uncertainty_aware must be True or False, "
                              f"got {self.uncertainty_aware!r}")
         check_positive(self, ("vehicle_radius", "pedestrian_radius", "leader_range",
-                              "fallback_decel", "yellow_decel"),
+                              "fallback_decel", "yellow_decel", "yellow_commit_decel"),
                        ("stop_margin", "agent_position_sd", "agent_speed_sd"))
         if not isinstance(self.track_agents, bool):
             raise ValueError(f"UdmcConfig.track_agents must be True or False, "

@@ -11,7 +11,8 @@ nearer its lane of origin), the vehicles in the target lane are checked as a dri
 mirror: one behind must stay ``rear_time_gap`` (plus what it needs to brake to the ego's speed
 at ``safe_decel``) behind the ego's rear, one ahead ``front_time_gap`` ahead of its front.
 Without such a gap the reference is held on the lane of origin, its speed capped to stop at the
-lane's end, and once the gap opens it returns to the path over ``release_time``.
+lane's end (before a junction also at a virtual stop line there, ``LaneEndStop``), and once the
+gap opens it returns to the path over ``release_time``.
 
 Held standing that long with its front past its lane's end at a junction (it could not stop in
 time), the change is not made: the path is planned again from where the ego is, on any lanes
@@ -70,12 +71,17 @@ class LaneChangeGapConfig:
     lane if that lane enters the next junction towards the route's next road [s]."""
     stuck_speed: float = 0.5
     """Slower than this the held ego is standing [m/s]."""
+    line_decel: float = 4.0
+    """A held ego gets the stop line before its lane's end (``LaneEndStop``) if it can still
+    stop there braking at this, and keeps it until its front is past it (``keeps_line``);
+    the reference's stop needs the speed profile's ``d_max`` [m/s^2]."""
     pull_away_speed: float = 1.0
     """A leader in the target lane faster than the ego by more than this is overtaking it,
     not a queue: the held ego does not stop behind it [m/s]."""
 
     def __post_init__(self) -> None:
-        check_positive(self, ("lookahead_time", "min_lookahead", "safe_decel", "release_time"),
+        check_positive(self, ("lookahead_time", "min_lookahead", "safe_decel", "release_time",
+                              "line_decel"),
                        ("rear_time_gap", "front_time_gap", "min_gap", "end_margin",
                         "pull_away_speed", "replan_after", "stuck_speed"))
 
@@ -92,6 +98,37 @@ class Hold:
     toward: str | None = None
     """The side (``left``/``right``) of the target lane that has no gap (``None``: none, or
     released): that line is a wall while held (``held_lines``)."""
+
+
+@dataclass(frozen=True)
+class LaneEndStop:
+    """Where a lane with a change pending on it ends: the path positions of a stop line
+    ``end_margin`` before its end and of the ego's centre stopped at it (``half_length``
+    before) [m]; ``room``: the path's change ends before that line. While the change is held,
+    a virtual stop line (the TL field, as a red light has) stands there, or at the lane's very
+    end without ``room`` (``held_line_s``): with the reference's stop alone the speed tracking
+    lagged the braking curve, and held egos ran past their stop into the junction, onto a
+    link off their route (Town03 seed-4500 route 14, 5 m past; Town04 seed-5000 route 12;
+    Town10HD seed-4000 route 0, whose change runs on into the junction)."""
+
+    line_s: float
+    stop_s: float
+    room: bool
+    lane_id: str = ""
+    """The lane that ends there."""
+    end_s: float = math.inf
+    """Path position of the lane's very end (the junction's entry) [m]."""
+
+    @property
+    def held_line_s(self) -> float:
+        """Where a held ego's virtual stop line stands: ``line_s`` when the path's change
+        ends before it, else at the lane's end (the change runs on into the junction; a line
+        before it would leave no room to move over once the gap opens)."""
+        return self.line_s if self.room else self.end_s
+
+    def reachable(self, s0: float, v0: float, decel: float) -> bool:
+        """Can the ego at ``s0`` [m], ``v0`` [m/s] stop there braking at ``decel``?"""
+        return v0 * v0 <= 2.0 * decel * max(self.stop_s - s0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -197,6 +234,7 @@ class LaneChangeGate:
         self._held: Lane | None = None
         self._released_at: float | None = None
         self._standing_since: float | None = None
+        self._line_lane: str | None = None
         self._spans = [(a, b, source, _target(network, source, path.lane_at(b), side))
                        for (a, b), side in zip(path.lane_change_spans, path.lane_change_sides,
                                                strict=True)
@@ -210,7 +248,7 @@ class LaneChangeGate:
         cfg = self.config
         pending = self._pending(ego, s0)
         if pending is not None:
-            lane, target = pending
+            lane, target, _, _ = pending
             gap = target_gap(target, self.network, vehicles, ego[:2], float(ego[3]),
                              half_length, cfg)
             if not gap.safe:
@@ -242,27 +280,46 @@ class LaneChangeGate:
             return None
         return Hold(lane=self._held, weight=np.clip(w, 0.0, 1.0))
 
-    def must_stop_s(self, ego: np.ndarray, s0: float, half_length: float, decel: float
-                    ) -> float | None:
-        """Path position where the ego's centre must be able to stop [m] while a change it
-        has not made is pending on a lane that ends at a junction (``None``: no such change,
-        or the ego can no longer stop there at ``decel`` [m/s^2]).
+    def lane_end_stop(self, ego: np.ndarray, s0: float, half_length: float
+                      ) -> LaneEndStop | None:
+        """Where the ego must stay able to stop while a change it has not made yet is pending
+        on a lane that ends at a junction (``None``: no such change).
 
         A hold stops the ego before its lane's end; a gap that closes late must still find it
-        slow enough to. Driving on at the target speed while the change waited for a gap, the
-        ego was held 7 m before the end at 8 m/s, braked at 6 m/s^2 into the junction and
-        then took the wrong link (Town04, seed-4000 route 23)."""
+        able to. Driving on at the target speed while the change waited for a gap, the ego was
+        held 7 m before the end at 8 m/s, braked at 6 m/s^2 into the junction and then took
+        the wrong link (Town04, seed-4000 route 23)."""
         pending = self._pending(ego, s0)
         if pending is None:
             return None
-        lane = pending[0]
+        lane, _, span_start, span_end = pending
         if continuation(self.network, lane) is not None:
             return None  # a lane-section link: the change may end beyond it
-        end_xy = lane.position(lane.length - self.config.end_margin - half_length)
-        stop, _ = self.path.local_coordinates(np.asarray(end_xy), s_hint=s0,
-                                              window=lane.length + half_length)
-        v0 = float(ego[3])
-        return stop if v0 * v0 <= 2.0 * decel * max(stop - s0, 0.0) else None
+        end_xy = np.asarray(lane.position(lane.length - self.config.end_margin))
+        # The path runs along the lane where its change begins: the lane's end is within a
+        # lane's length of there (from the ego, a lane starting ahead was searched short).
+        line_s, _ = self.path.local_coordinates(end_xy, s_hint=span_start,
+                                                window=lane.length + half_length)
+        end_s, _ = self.path.local_coordinates(np.asarray(lane.position(lane.length)),
+                                               s_hint=span_start,
+                                               window=lane.length + half_length)
+        return LaneEndStop(line_s, line_s - half_length, span_end <= line_s, lane.id, end_s)
+
+    def keeps_line(self, stop: LaneEndStop, s0: float, v0: float, half_length: float,
+                   stop_s: float) -> bool:
+        """Does the ego (centre at path position ``s0``, ``v0`` [m/s]) get ``stop``'s virtual
+        stop line (at ``held_line_s``; its centre stops at ``stop_s``)? Only while its change
+        is held. At first only if it can stop there braking at ``line_decel``; once it has the
+        line, until its front is past it, as at a red light (tested each step, the line went
+        0.4 m before the stop at 3 m/s, and the ego rolled on into the junction)."""
+        if not self.holding:
+            self._line_lane = None
+            return False
+        if self._line_lane != stop.lane_id:
+            ok = v0 * v0 <= 2.0 * self.config.line_decel * max(stop_s - s0, 0.0)
+            self._line_lane = stop.lane_id if ok else None
+            return ok
+        return s0 + half_length < stop.held_line_s
 
     def past_end(self, lane: Lane, ego: np.ndarray, half_length: float) -> bool:
         """Is the ego's front (``half_length`` [m] ahead of its centre) past the end of
@@ -270,6 +327,11 @@ class LaneChangeGate:
         if lane.local_coordinates(ego[:2])[0] + half_length <= lane.length:
             return False
         return continuation(self.network, lane) is None
+
+    @property
+    def holding(self) -> bool:
+        """Did the last ``hold`` hold a change (no gap), not release one?"""
+        return self._held is not None and self._released_at is None
 
     def busy(self, ego: np.ndarray, s0: float) -> bool:
         """Is a lane change of the path pending, held or being released?"""
@@ -284,9 +346,9 @@ class LaneChangeGate:
         self._standing_since = math.inf
         return self._held
 
-    def _pending(self, ego: np.ndarray, s0: float) -> tuple[Lane, Lane] | None:
+    def _pending(self, ego: np.ndarray, s0: float) -> tuple[Lane, Lane, float, float] | None:
         """The lanes of origin and target of a lane change ahead that the ego has not made
-        yet."""
+        yet, and where on the path it begins and ends [m]."""
         reach = max(self.config.min_lookahead, self.config.lookahead_time * float(ego[3]))
         for a, b, source, target in self._spans:
             # A held change stays pending past its span while the ego is still on its lane.
@@ -297,7 +359,7 @@ class LaneChangeGate:
             if abs(target.local_coordinates(ego[:2])[1]) < abs(source.local_coordinates(
                     ego[:2])[1]):
                 return None  # across already: finishing is safer than turning back
-            return source, target
+            return source, target, a, b
         return None
 
 
