@@ -128,7 +128,12 @@ class LaneEndStop:
 
     def reachable(self, s0: float, v0: float, decel: float) -> bool:
         """Can the ego at ``s0`` [m], ``v0`` [m/s] stop there braking at ``decel``?"""
-        return v0 * v0 <= 2.0 * decel * max(self.stop_s - s0, 0.0)
+        return can_stop(v0, decel, self.stop_s - s0)
+
+
+def can_stop(v0: float, decel: float, distance: float) -> bool:
+    """Does ``v0`` [m/s] come to rest within ``distance`` [m] braking at ``decel`` [m/s^2]?"""
+    return v0 * v0 <= 2.0 * decel * max(distance, 0.0)
 
 
 @dataclass(frozen=True)
@@ -235,6 +240,7 @@ class LaneChangeGate:
         self._released_at: float | None = None
         self._standing_since: float | None = None
         self._line_lane: str | None = None
+        self._lane_ends: dict[tuple[float, float, float], LaneEndStop | None] = {}
         self._spans = [(a, b, source, _target(network, source, path.lane_at(b), side))
                        for (a, b), side in zip(path.lane_change_spans, path.lane_change_sides,
                                                strict=True)
@@ -293,17 +299,23 @@ class LaneChangeGate:
         if pending is None:
             return None
         lane, _, span_start, span_end = pending
+        key = (span_start, span_end, half_length)
+        if key not in self._lane_ends:  # fixed for the span: projected once, not every step
+            self._lane_ends[key] = self._lane_end(lane, span_start, span_end, half_length)
+        return self._lane_ends[key]
+
+    def _lane_end(self, lane: Lane, span_start: float, span_end: float, half_length: float
+                  ) -> LaneEndStop | None:
         if continuation(self.network, lane) is not None:
             return None  # a lane-section link: the change may end beyond it
-        end_xy = np.asarray(lane.position(lane.length - self.config.end_margin))
+        ends = np.asarray([lane.position(lane.length - self.config.end_margin),
+                           lane.position(lane.length)], dtype=float)
         # The path runs along the lane where its change begins: the lane's end is within a
         # lane's length of there (from the ego, a lane starting ahead was searched short).
-        line_s, _ = self.path.local_coordinates(end_xy, s_hint=span_start,
-                                                window=lane.length + half_length)
-        end_s, _ = self.path.local_coordinates(np.asarray(lane.position(lane.length)),
-                                               s_hint=span_start,
-                                               window=lane.length + half_length)
-        return LaneEndStop(line_s, line_s - half_length, span_end <= line_s, lane.id, end_s)
+        (line_s, end_s), _ = self.path.local_coordinates_many(
+            ends, s_hint=span_start, window=lane.length + half_length)
+        return LaneEndStop(float(line_s), float(line_s) - half_length, span_end <= line_s,
+                           lane.id, float(end_s))
 
     def keeps_line(self, stop: LaneEndStop, s0: float, v0: float, half_length: float,
                    stop_s: float) -> bool:
@@ -316,7 +328,7 @@ class LaneChangeGate:
             self._line_lane = None
             return False
         if self._line_lane != stop.lane_id:
-            ok = v0 * v0 <= 2.0 * self.config.line_decel * max(stop_s - s0, 0.0)
+            ok = can_stop(v0, self.config.line_decel, stop_s - s0)
             self._line_lane = stop.lane_id if ok else None
             return ok
         return s0 + half_length < stop.held_line_s
