@@ -15,7 +15,7 @@ from udmc_sumo.control.rules.lane_adoption import (
     neighbour_lane_at,
     worth_following,
 )
-from udmc_sumo.control.rules.lane_change_gap import path_from_lane
+from udmc_sumo.control.rules.replan import path_from_lane
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
 from udmc_sumo.maps.lane_graph import LaneGraph

@@ -14,10 +14,9 @@ from udmc_sumo.control.rules.lane_change_gap import (
     gap_is_safe,
     held_lines,
     held_reference,
-    path_from_here,
-    path_from_lane,
     target_gap,
 )
+from udmc_sumo.control.rules.replan import path_from_here, path_from_lane
 from udmc_sumo.drivers import make_driver
 from udmc_sumo.experiments.episode import load_network, run_episode
 from udmc_sumo.maps.lane_graph import LaneGraph

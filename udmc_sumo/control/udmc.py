@@ -36,18 +36,17 @@ from udmc_sumo.control.reference import speed_profile
 from udmc_sumo.control.rules.curve_speed_cap import curve_speed
 from udmc_sumo.control.rules.followers import is_follower
 from udmc_sumo.control.rules.junction_approach import lock_approach
-from udmc_sumo.control.rules.lane_adoption import LaneAdoption, worth_following
+from udmc_sumo.control.rules.lane_adoption import LaneAdoption
 from udmc_sumo.control.rules.lane_change_gap import (
     LaneChangeGate,
     LaneEndStop,
     held_lines,
     held_reference,
-    path_from_here,
-    path_from_lane,
 )
 from udmc_sumo.control.rules.line_relief import relieve_for_body, relieve_lines
 from udmc_sumo.control.rules.pedestrian_stop import pedestrian_stop
 from udmc_sumo.control.rules.red_light_stop import red_light_stop_s
+from udmc_sumo.control.rules.replan import path_from_here, path_from_lane
 from udmc_sumo.control.rules.right_of_way import JunctionYield
 from udmc_sumo.control.rules.standing_vehicle_stop import keep_lane, standing_vehicle_line
 from udmc_sumo.control.stops import (
@@ -210,17 +209,12 @@ class UDMCDriver:
         if self.lane_gate is not None and self.lane_gate.busy(obs.ego, pose.s):
             self.adoption.reset()
             return False
-        entry = next((a for a, _, _ in self.path.junction_spans if a >= pose.s), math.inf)
-        lane = self.adoption.settled_lane(obs.time, self.path.road_lane_at(pose.s), obs.ego,
-                                          entry - pose.s)
-        if lane is None:
+        path = self.adoption.new_path(obs.time, self.path, obs.ego, pose.s, self._graph,
+                                      self.context.route)
+        if path is None:
             return False
-        self.adoption.reset()
-        path = path_from_lane(self._graph, self.context.route, lane, obs.ego[:2], direct=False)
-        if path is None or not worth_following(path):
-            return False
-        log.info("t=%.2f s: settled on %s beside the path, planning again from it", obs.time,
-                 lane.id)
+        log.info("t=%.2f s: settled beside the path, planning again from %s", obs.time,
+                 path.lane_at(0.0).id)
         self._follow(path)
         return True
 

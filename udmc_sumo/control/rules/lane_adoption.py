@@ -11,7 +11,7 @@ the queue's car stayed level with it, and at the junction it steered back across
 Here, when the ego, ``junction_within`` or nearer to the path's next junction, has kept its
 centre within ``centre_tolerance`` of the centreline of a same-direction neighbour of the
 path's lane for ``settle_time``, heading along it, the path is planned again from that lane,
-along the route's roads (``path_from_lane``). A way back that the route needs (a turn taken
+along the route's roads (``replan.path_from_lane``). A way back that the route needs (a turn taken
 from the old lane) is then a lane change of the path, which the lane change gap rule
 (``lane_change_gap``) checks for a gap and, without one, stops the ego for.
 Not while that rule is dealing with a change of the path (pending or held): there the ego
@@ -29,9 +29,12 @@ import numpy as np
 
 from udmc_sumo.angles import wrap_angle
 from udmc_sumo.checks import check_positive
+from udmc_sumo.control.rules.replan import path_from_lane
 from udmc_sumo.maps.lane import Lane
+from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
+from udmc_sumo.maps.routing import Route
 
 
 @dataclass(frozen=True)
@@ -111,3 +114,16 @@ class LaneAdoption:
             self._lane, self._since = lane, (t if lane is not None else math.inf)
             return None
         return lane if t - self._since >= self.config.settle_time - 1e-9 else None
+
+    def new_path(self, t: float, path: ReferencePath, ego: np.ndarray, s0: float,
+                 graph: LaneGraph, route: Route) -> ReferencePath | None:
+        """The path planned again from the lane beside ``path``'s that the ego (at path
+        position ``s0``) has settled on by time ``t``, along ``route``'s roads, if there is
+        one worth following (``None``: keep ``path``)."""
+        entry = next((a for a, _, _ in path.junction_spans if a >= s0), math.inf)
+        lane = self.settled_lane(t, path.road_lane_at(s0), ego, entry - s0)
+        if lane is None:
+            return None
+        self.reset()
+        new = path_from_lane(graph, route, lane, ego[:2], direct=False)
+        return new if new is not None and worth_following(new) else None

@@ -16,14 +16,14 @@ gap opens it returns to the path over ``release_time``.
 
 Held standing that long with its front past its lane's end at a junction (it could not stop in
 time), the change is not made: the path is planned again from where the ego is, on any lanes
-(``path_from_here``), and the ego drives on along the link it is on. Held there instead, it
+(``replan.path_from_here``), and the ego drives on along the link it is on. Held there instead, it
 stood 155 s inside junction 532, then followed its path across to the other link, into a car
 (Town10HD seed-1500 route 9). Still moving there, it is let across when the gap opens.
 
 Held standing for ``replan_after`` seconds, the ego asks whether it needs the change at all:
 where its own lane also leads to the route's next road (Town03: both lanes of road 76 turn
 right onto road 36, the path had chosen the left one for a later turn), the path is planned
-again from where the ego stands, along the same roads (``path_from_lane``). Beside a queue
+again from where the ego stands, along the same roads (``replan.path_from_lane``). Beside a queue
 that SUMO's drivers never open (they do not know the ego wants in) the ego had waited 170 s.
 """
 
@@ -31,20 +31,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from udmc_sumo.angles import wrap_angle
 from udmc_sumo.checks import check_positive
 from udmc_sumo.control.rules.followers import SAME_WAY_COS
 from udmc_sumo.maps.lane import Lane
-from udmc_sumo.maps.lane_graph import LaneGraph
 from udmc_sumo.maps.lane_lines import LineKind, lines_around
 from udmc_sumo.maps.lane_links import continuation
 from udmc_sumo.maps.network import RoadNetwork
 from udmc_sumo.maps.reference_path import ReferencePath
-from udmc_sumo.maps.routing import Route
 from udmc_sumo.observation import Agent
 
 
@@ -398,53 +395,6 @@ def held_reference(ref: np.ndarray, hold: Hold, d_max: float) -> tuple[np.ndarra
     room = np.maximum(min(hold.stop_s, lane.length) - s_lane, 0.0)
     out[:, 3] = np.where(held, np.minimum(ref[:, 3], np.sqrt(2.0 * d_max * room)), ref[:, 3])
     return out, weight < 1.0
-
-
-def path_from_lane(graph: LaneGraph, route: Route, lane: Lane, xy: np.ndarray,
-                   direct: bool = True) -> ReferencePath | None:
-    """The path along ``route``'s roads from the point ``xy`` on ``lane`` (one of the route's
-    edges); when ``direct``, only if it enters the next junction from ``lane`` itself: a path
-    that still changes lanes first would need the gap the ego has been waiting for (``None``
-    then)."""
-    if lane.edge_id not in route.edges:
-        return None
-    s = float(np.clip(lane.local_coordinates(xy)[0], 0.0, lane.length))
-    rest = replace(route, edges=route.edges[route.edges.index(lane.edge_id):],
-                   start_lane=lane, start_s=s)
-    try:
-        path = ReferencePath(graph.astar_route(rest, leave_route=False))
-    except ValueError:
-        return None
-    entry = path.junction_spans[0][0] if path.junction_spans else path.length
-    if direct and any(a < entry for a, _ in path.lane_change_spans):
-        return None
-    return path
-
-
-def path_from_here(graph: LaneGraph, route: Route, lane: Lane, ego: np.ndarray
-                   ) -> ReferencePath | None:
-    """The path to ``route``'s goal, on any lanes, from the ego's point on the junction lane it
-    entered from ``lane`` (of ``lane``'s links, the one nearest the ego): the module's second
-    paragraph. ``None`` where there is none. Snapped freely, the start took the path's own
-    link 3 m to the side, and the ego cut across to it unchecked."""
-    links = [graph.network.lane(c.via_lane) for c in graph.network.connections_from(lane.id)
-             if c.via_lane]
-    if not links:
-        return None
-
-    def at(ln: Lane) -> float:
-        return float(np.clip(ln.local_coordinates(ego[:2])[0], 0.0, ln.length))
-
-    def misfit(ln: Lane) -> float:  # [m] off it, plus [rad] off its heading there
-        return ln.distance(ego[:2]) + abs(wrap_angle(float(ln.heading_at(at(ln)))
-                                                     - float(ego[2])))
-
-    link = min(links, key=misfit)
-    s = at(link)
-    try:
-        return ReferencePath(graph.astar_from(link, s, route.goal_lane.position(route.goal_s)))
-    except ValueError:
-        return None
 
 
 WALL_MARGIN = 0.3
